@@ -3,23 +3,43 @@ so ``quadstudy --help`` stays fast and imports no solver)."""
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from .limits import DEFAULT_MAX_CASES, DEFAULT_MAX_STEPS, HARD_LIMITS, Limits
+from quadstudy.errors import EXIT_BAD_INPUT, EXIT_CASE_FAILED, QuadstudyError
+from quadstudy.study.limits import (
+    DEFAULT_MAX_CASES,
+    DEFAULT_MAX_STEPS,
+    HARD_LIMITS,
+    Limits,
+)
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's tables.")
 
-EXIT_CASE_FAILED, EXIT_BAD_INPUT = 1, 2
 
-
-def _fail(lines: list[str]) -> None:
+def _fail(lines: list[str], exit_code: int = EXIT_BAD_INPUT) -> None:
     for line in lines:
         typer.echo(line, err=True)
-    raise typer.Exit(EXIT_BAD_INPUT)
+    raise typer.Exit(exit_code)
+
+
+def command(function: Callable) -> Callable:
+    """Register a command whose ``QuadstudyError`` becomes its lines on stderr and its exit code: the
+    one place where the package's errors meet the user."""
+
+    @functools.wraps(function)
+    def mapped(*args, **kwargs):
+        try:
+            return function(*args, **kwargs)
+        except QuadstudyError as error:
+            _fail(error.lines, error.exit_code)
+
+    return app.command()(mapped)
 
 
 def _count(number: int, noun: str) -> str:
@@ -27,7 +47,7 @@ def _count(number: int, noun: str) -> str:
 
 
 def _load(study_file: Path, limits=None):
-    from .study import StudyError, StudyLimitError, load_study
+    from quadstudy.study.definition import StudyError, StudyLimitError, load_study
 
     try:
         return load_study(study_file, limits or HARD_LIMITS)
@@ -37,7 +57,7 @@ def _load(study_file: Path, limits=None):
         _fail(error.lines)
 
 
-@app.command()
+@command
 def run(
     study_file: Path = typer.Argument(..., help="Study definition (YAML)."),
     backend: Optional[str] = typer.Option(None, "--backend", help="QP backend for every MPC case (proxsuite, cvxpy, daqp)."),
@@ -54,8 +74,8 @@ def run(
                                   help="Refuse studies with more simulated steps (samples summed over cases)."),
 ) -> None:
     """Run every case of a study: one MCAP log per case and summary.csv under OUT/<study>/."""
-    from .backends import REGISTRY, BackendError, backend_class
-    from .executors import EXECUTORS
+    from quadstudy.backends import REGISTRY, BackendError, backend_class
+    from quadstudy.run.executors import EXECUTORS
 
     if backend is not None:
         if backend not in REGISTRY:
@@ -63,21 +83,18 @@ def run(
         try:
             backend_class(backend)
         except BackendError as error:
-            _fail([f"--backend: {error}"])
+            raise BackendError([f"--backend: {line}" for line in error.lines]) from None
     if executor not in EXECUTORS:
         _fail([f"--executor: unknown executor {executor!r}; one of {', '.join(EXECUTORS)}"])
     if scheduler is not None and executor != "dask":
         _fail(["--scheduler: only with --executor dask"])
     study = _load(study_file, None if yes else Limits(max_cases, max_steps))
-    from .executors import ExecutorError
-    from .runner import SUMMARY_FILE, RunOptions, total_fallback_steps
+    from quadstudy.results.layout import SUMMARY_FILE
+    from quadstudy.run.runner import RunOptions, total_fallback_steps
 
     options = RunOptions(backend=backend, jobs=jobs, executor=executor, scheduler=scheduler, resume=resume,
                          notes=study.advisories())
-    try:
-        outcomes = _run_with_progress(study, out, options)
-    except ExecutorError as error:
-        _fail([str(error)])
+    outcomes = _run_with_progress(study, out, options)
     for note in options.notes:
         typer.echo(f"note: {note}", err=True)
     for outcome in outcomes:
@@ -98,7 +115,7 @@ def run(
 def _run_with_progress(study, out: Path, options):
     import sys
 
-    from .runner import run_study
+    from quadstudy.run.runner import run_study
 
     if not sys.stderr.isatty():
         return run_study(study, out, options=options)
@@ -109,7 +126,7 @@ def _run_with_progress(study, out: Path, options):
         return run_study(study, out, on_case=lambda outcome: bar.update(samples[outcome.case_id]), options=options)
 
 
-@app.command()
+@command
 def validate(
     study_file: Path = typer.Argument(..., help="Study definition (YAML)."),
     max_cases: int = typer.Option(DEFAULT_MAX_CASES, "--max-cases", min=1, help="The limit run will apply."),
@@ -124,41 +141,38 @@ def validate(
         typer.echo(f"note: {line}: quadstudy run needs --yes", err=True)
 
 
-@app.command()
+@command
 def schema() -> None:
     """Print the JSON Schema of study files (for editors: completion and checks while typing)."""
     import json
 
-    from .study import json_schema
+    from quadstudy.study.definition import json_schema
 
     typer.echo(json.dumps(json_schema(), indent=2))
 
 
-@app.command()
+@command
 def report(
     results: Path = typer.Option(Path("results"), "--results", help="Results root: one folder per study with summary.csv."),
     format: str = typer.Option("markdown", "--format", help="markdown, csv, latex or json."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write to FILE instead of standard output."),
 ) -> None:
     """The paper's Tables 1-4 beside ours, disturbance and stability summaries, from run's results (no simulation)."""
-    from .report import FORMATS, ReportError, build_report, render
+    from quadstudy.report import FORMATS, build_report, render
 
     if format not in FORMATS:
         _fail([f"--format: unknown format {format!r}; one of {', '.join(FORMATS)}"])
-    try:
-        text = render(build_report(results), format)
-    except ReportError as error:
-        _fail(error.lines)
+    text = render(build_report(results), format)
     if out is None:
         typer.echo(text, nl=False)
     else:
-        from .atomic import write_atomic
+        from quadstudy.results.atomic import write_atomic
 
         write_atomic(out, text)
         typer.echo(f"wrote {out}", err=True)
 
 
-@app.command()
+@command
 def plot(
     results: Path = typer.Option(Path("results"), "--results", help="A study folder, or a folder of study folders."),
     out: Optional[Path] = typer.Option(None, "--out", help="Figure folder (OUT/<study>/ for several studies); "
@@ -167,12 +181,12 @@ def plot(
 ) -> None:
     """Regenerate the paper's figures, per-case plots and the stability table from the MCAP logs."""
     try:
-        from .plots import plot_results
+        from quadstudy.plots import plot_results
     except ModuleNotFoundError as error:
         if error.name != "matplotlib":
             raise
         _fail(["quadstudy plot needs matplotlib: pip install '.[plot]' in the quadstudy checkout"])
-    from .stability import verdict_counts
+    from quadstudy.analysis.stability import verdict_counts
 
     try:
         reports = plot_results(results, out, fmt)
@@ -186,7 +200,7 @@ def plot(
                    + (f"; stability of {len(report.stability_rows)} MPC cases: {counts}" if counts else ""))
 
 
-@app.command()
+@command
 def bench(
     horizons: str = typer.Option("5,10,20,40", "--horizons", help="Comma-separated horizons N."),
     backends: Optional[str] = typer.Option(None, "--backends", help="Comma-separated backends (default: every "
@@ -201,8 +215,8 @@ def bench(
     import json
     import sys
 
-    from .backends import BackendError, available_backends, backend_class
-    from .bench import format_table, run_bench, split_bench_name
+    from quadstudy.backends import BackendError, available_backends, backend_class
+    from quadstudy.run.bench import format_table, run_bench, split_bench_name
 
     try:
         horizon_list = [int(text) for text in horizons.split(",") if text.strip()]

@@ -1,6 +1,6 @@
 import pytest
 
-from quadstudy.case import CaseSpec
+from quadstudy.study.case import CaseSpec
 
 
 @pytest.fixture

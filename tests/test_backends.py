@@ -6,8 +6,8 @@ import pytest
 
 from quadstudy.backends import REGISTRY, BackendError, available_backends, make_backend
 from quadstudy.backends.base import STATUSES, USABLE, QPStructure
-from quadstudy.controllers import StepLog
-from quadstudy.simulator import simulate
+from quadstudy.controllers.base import StepLog
+from quadstudy.run.simulate import simulate
 
 BACKENDS = available_backends()
 
@@ -145,7 +145,7 @@ def test_polished_answers_are_exact_kkt_points(backend):
 
 
 def test_backend_settings_reach_the_case_log(make_case, tmp_path):
-    from quadstudy.mcaplog import read_case_log, write_case_log
+    from quadstudy.results.mcaplog import read_case_log, write_case_log
 
     case = make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"}, duration=2.0,
                      controller={"kind": "mpc", "solver_settings": {"eps_abs": 1e-10}})
@@ -280,8 +280,8 @@ def test_backends_agree_step_by_step_where_the_closed_loop_is_unstable(backend, 
     bound, so the solving side is right to the QPs' accuracy (SPEC section 2), not wrong."""
     from pathlib import Path
 
-    from quadstudy.simulator import case_models
-    from quadstudy.study import load_study
+    from quadstudy.run.simulate import case_models
+    from quadstudy.study.definition import load_study
 
     study = load_study(Path(__file__).resolve().parents[1] / "studies" / "paper_match.yaml")
     case = next(case for case in study.cases if case.id == case_id)

@@ -11,25 +11,24 @@ import subprocess
 import sys
 import textwrap
 import time
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import pandas as pd
 import pytest
 import yaml
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
+from crashing import double_or_die
 from typer.testing import CliRunner
 
+from quadstudy.analysis.summary import TIMING_COLUMNS
 from quadstudy.backends import REGISTRY
-from quadstudy import executors
-from quadstudy.case import CaseSpec
 from quadstudy.cli import app
-from quadstudy.mcaplog import read_case_log, read_metadata, to_trajectory
-from quadstudy.runner import RUN_RECORD, case_log_path
-from quadstudy.study import load_study
-from quadstudy.summary import TIMING_COLUMNS
-
-from crashing import double_or_die
+from quadstudy.results.mcaplog import read_case_log, read_metadata, to_trajectory
+from quadstudy.run import executors
+from quadstudy.run.runner import RUN_RECORD, case_log_path
+from quadstudy.study.case import CaseSpec
+from quadstudy.study.definition import load_study
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -6,8 +6,8 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from quadstudy.bench import ROW_KEYS, TIME_KEYS, format_table, run_one, run_repeated
 from quadstudy.cli import app
+from quadstudy.run.bench import ROW_KEYS, TIME_KEYS, format_table, run_one, run_repeated
 
 ISSUE_KEYS = {"backend", "N", "median_us", "p90_us", "p99_us", "max_us", "qp_share", "max_dev", "floor_median_us"}
 
@@ -48,7 +48,7 @@ def test_cli_bench_rejects_bad_options(args, message):
 
 
 def test_repeated_rows_are_medians_of_the_runs(monkeypatch):
-    import quadstudy.bench as bench
+    import quadstudy.run.bench as bench
 
     runs = iter([dict(run_one("proxsuite", 4, steps=10), median_us=value, p99_us=10 * value) for value in (3.0, 1.0, 2.0)])
     monkeypatch.setattr(bench, "run_one", lambda *args: next(runs))

@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from quadstudy.case import CaseSpec
+from quadstudy.analysis.summary import TIMING_COLUMNS, summarize
 from quadstudy.cli import app
-from quadstudy.mcaplog import read_case_log, to_trajectory
-from quadstudy.summary import TIMING_COLUMNS, summarize
+from quadstudy.results.mcaplog import read_case_log, to_trajectory
+from quadstudy.study.case import CaseSpec
 
 SMALL = """
     study: small
@@ -155,8 +155,8 @@ def test_progress_on_a_terminal_counts_simulated_steps(small_study, tmp_path, mo
     import typer
 
     from quadstudy import cli
-    from quadstudy.runner import RunOptions
-    from quadstudy.study import load_study
+    from quadstudy.run.runner import RunOptions
+    from quadstudy.study.definition import load_study
 
     class Terminal(io.StringIO):
         def isatty(self):

@@ -11,9 +11,14 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from quadstudy import mcaplog
-from quadstudy.mcaplog import TOPIC_SCHEMAS, read_case_log, to_trajectory, write_case_log
-from quadstudy.trajectory import STATE_NAMES, Trajectory
+from quadstudy.results import mcaplog
+from quadstudy.results.mcaplog import (
+    TOPIC_SCHEMAS,
+    read_case_log,
+    to_trajectory,
+    write_case_log,
+)
+from quadstudy.results.trajectory import STATE_NAMES, Trajectory
 
 TOPICS = ("/state", "/reference", "/input", "/solver", "/disturbance")
 DEFINITION = {"id": "step_mpc_N10", "controller": {"kind": "mpc", "N": 10}, "Ts": 0.2, "T": 20.0}

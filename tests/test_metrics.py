@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from quadstudy import metrics
-from quadstudy.metrics import step_info
-from quadstudy.report.published import TABLE4  # the paper's Table 4: N -> (X, Y, Z, Norm), three decimals
+from quadstudy.analysis import metrics
+from quadstudy.analysis.metrics import step_info
+from quadstudy.report.published import (
+    TABLE4,  # the paper's Table 4: N -> (X, Y, Z, Norm), three decimals
+)
 
 # --- RMSE -----------------------------------------------------------------------------------------
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy.signal import cont2discrete
 
-from quadstudy.model import LinearModel, dynamics, jacobians, zoh
-from quadstudy.params import QuadParams
+from quadstudy.vehicle.model import LinearModel, dynamics, jacobians, zoh
+from quadstudy.vehicle.params import QuadParams
 
 PARAMS = [QuadParams(), QuadParams(mass=2.0), QuadParams(mass=1.3, arm_length=0.31, inertia=0.02, gravity=9.7)]
 

@@ -4,15 +4,15 @@ cost of its own plan; constraints hold on every logged step; the two condensings
 import control
 import numpy as np
 import pytest
+from quadstudy.controllers.mpc.controller import weights
 
 from quadstudy.backends import available_backends
 from quadstudy.backends.base import UNCONSTRAINED, USABLE
-from quadstudy.bench import reference_inputs
-from quadstudy.controllers import StepLog
-from quadstudy.controllers.mpc import weights
-from quadstudy.model import LinearModel
-from quadstudy.params import QuadParams
-from quadstudy.simulator import case_models, simulate
+from quadstudy.controllers.base import StepLog
+from quadstudy.run.bench import reference_inputs
+from quadstudy.run.simulate import case_models, simulate
+from quadstudy.vehicle.model import LinearModel
+from quadstudy.vehicle.params import QuadParams
 
 UNCONSTRAINED_MPC = {"kind": "mpc", "input_bound": None, "angle_bounds": None}
 TARGET = [1.0, -2.0, 3.0]

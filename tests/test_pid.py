@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.signal import cont2discrete, dlsim
 
-from quadstudy.simulator import simulate
+from quadstudy.run.simulate import simulate
 
 REFERENCES = [{"kind": "step", "value": 1.0}, {"kind": "chirp"}, {"kind": "step", "value": -0.5, "time": 1.0}]
 

@@ -18,11 +18,16 @@ pytest.importorskip("matplotlib")
 from matplotlib.lines import Line2D  # noqa: E402
 from typer.testing import CliRunner  # noqa: E402
 
+from quadstudy.analysis.stability import read_case  # noqa: E402
 from quadstudy.cli import app  # noqa: E402
-from quadstudy.mcaplog import TIME_FIELD, TOPIC_SCHEMAS, read_case_log, write_case_log  # noqa: E402
 from quadstudy.plots import figures, paper, plot_folder  # noqa: E402
-from quadstudy.runner import failed_trajectory  # noqa: E402
-from quadstudy.stability import read_case  # noqa: E402
+from quadstudy.results.mcaplog import (  # noqa: E402
+    TIME_FIELD,
+    TOPIC_SCHEMAS,
+    read_case_log,
+    write_case_log,
+)
+from quadstudy.run.runner import failed_trajectory  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -15,7 +15,7 @@ from quadstudy.cli import app
 from quadstudy.report import ReportError, build_report, golden, published, render
 from quadstudy.report.render import csv_text, parse_csv
 from quadstudy.report.tables import MISSING, disturbance_response
-from quadstudy.trajectory import Trajectory
+from quadstudy.results.trajectory import Trajectory
 
 STEP_PID = {"rise_time_s": 0.36, "settling_time_s": 2.7, "overshoot_pct": 13.5}
 STEP_MPC = {"rise_time_s": 0.48, "settling_time_s": 1.17, "overshoot_pct": 3.8}

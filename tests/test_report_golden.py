@@ -1,7 +1,7 @@
 """Golden tables: run both SPEC profiles (about 6 s) and compare every report cell with tests/golden/.
 
 When a change of the numbers is intended, regenerate on purpose and review the diff:
-``python -m quadstudy.report --regenerate-golden``.
+``python scripts/regenerate_golden.py``.
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ from typer.testing import CliRunner
 from quadstudy.cli import app
 from quadstudy.report import golden
 from quadstudy.report.collect import PROFILE_STUDIES
+from quadstudy.run.runner import run_study
+from quadstudy.study.definition import load_study
 
 REPO = Path(__file__).resolve().parents[1]
 GOLDEN = REPO / "tests" / "golden"
@@ -23,7 +25,8 @@ GOLDEN = REPO / "tests" / "golden"
 @pytest.fixture(scope="module")
 def results(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("results")
-    golden.run_profiles(REPO, out)
+    for study_file in PROFILE_STUDIES.values():
+        run_study(load_study(REPO / study_file), out)
     return out
 
 

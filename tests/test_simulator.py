@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from quadstudy.simulator import simulate
+from quadstudy.run.simulate import simulate
 
 
 def test_noise_is_seeded_and_only_on_the_named_states(make_case):

@@ -3,11 +3,11 @@ feasible where it is not, and the step's status says it was used."""
 
 import numpy as np
 import pytest
+from quadstudy.controllers.mpc.soft import SoftQP
 
 from quadstudy.backends.base import SOFT, STATUSES, USABLE
-from quadstudy.controllers import StepLog
-from quadstudy.controllers.soft import SoftQP
-from quadstudy.simulator import case_models, simulate
+from quadstudy.controllers.base import StepLog
+from quadstudy.run.simulate import case_models, simulate
 
 BACKENDS = ("proxsuite", "cvxpy", "daqp")
 

@@ -12,10 +12,17 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from quadstudy import metrics
-from quadstudy.runner import failed_trajectory, run_study
-from quadstudy.stability import read_results, stability_table, to_markdown, verdict, vstar_increase_steps, write_table
-from quadstudy.study import load_study
+from quadstudy.analysis import metrics
+from quadstudy.analysis.stability import (
+    read_results,
+    stability_table,
+    to_markdown,
+    verdict,
+    vstar_increase_steps,
+    write_table,
+)
+from quadstudy.run.runner import failed_trajectory, run_study
+from quadstudy.study.definition import load_study
 
 STUDY = """
 study: stability

@@ -4,11 +4,10 @@ import textwrap
 from pathlib import Path
 
 import pytest
-
 from typer.testing import CliRunner
 
 from quadstudy.cli import app
-from quadstudy.study import StudyError, load_study
+from quadstudy.study.definition import StudyError, load_study
 
 
 def write(tmp_path, text, name="study.yaml"):

@@ -8,7 +8,14 @@ from __future__ import annotations
 import importlib
 import importlib.util
 
-from .base import STATUSES, USABLE, Backend, BackendError, QPResult, QPStructure
+from quadstudy.backends.base import (
+    STATUSES,
+    USABLE,
+    Backend,
+    BackendError,
+    QPResult,
+    QPStructure,
+)
 
 #: name -> (module, class, the package it needs, how to install it)
 REGISTRY: dict[str, tuple[str, str, str, str]] = {

@@ -14,6 +14,8 @@ previous plan shifted by the controller); a backend that cannot use one ignores 
 
 from __future__ import annotations
 
+from quadstudy.errors import QuadstudyError
+
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -32,7 +34,7 @@ STATUSES = (OPTIMAL, UNCONSTRAINED, INACCURATE, INFEASIBLE, MAX_ITER, SOLVER_ERR
 USABLE = frozenset({OPTIMAL, UNCONSTRAINED, INACCURATE})
 
 
-class BackendError(Exception):
+class BackendError(QuadstudyError):
     """A backend could not be created (unknown name, missing package, bad settings)."""
 
 

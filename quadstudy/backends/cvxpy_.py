@@ -14,8 +14,17 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from .base import INACCURATE, INFEASIBLE, MAX_ITER, OPTIMAL, SOLVER_ERROR, Backend, QPResult, QPStructure
-from .polish import ActiveSetPolish
+from quadstudy.backends.base import (
+    INACCURATE,
+    INFEASIBLE,
+    MAX_ITER,
+    OPTIMAL,
+    SOLVER_ERROR,
+    Backend,
+    QPResult,
+    QPStructure,
+)
+from quadstudy.backends.polish import ActiveSetPolish
 
 STATUS_MAP = {
     cp.OPTIMAL: OPTIMAL,

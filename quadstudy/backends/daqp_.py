@@ -12,7 +12,16 @@ from __future__ import annotations
 import daqp
 import numpy as np
 
-from .base import INFEASIBLE, MAX_ITER, OPTIMAL, SOLVER_ERROR, Backend, BackendError, QPResult, QPStructure
+from quadstudy.backends.base import (
+    INFEASIBLE,
+    MAX_ITER,
+    OPTIMAL,
+    SOLVER_ERROR,
+    Backend,
+    BackendError,
+    QPResult,
+    QPStructure,
+)
 
 #: DAQP exit flags (https://darnstrom.github.io/daqp/parameters) -> shared statuses.
 STATUS_MAP = {1: OPTIMAL, 2: OPTIMAL, -1: INFEASIBLE, -2: SOLVER_ERROR, -3: INFEASIBLE, -4: MAX_ITER,

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.linalg.blas import dtrsv
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-from .base import OPTIMAL, QPResult, QPStructure
+from quadstudy.backends.base import OPTIMAL, QPResult, QPStructure
 
 GUESS_TOLERANCES = (1e-7, 1e-6, 1e-5, 1e-4)
 CHECK_TOLERANCE = 1e-9

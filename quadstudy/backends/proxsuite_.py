@@ -18,8 +18,18 @@ from __future__ import annotations
 import numpy as np
 import proxsuite
 
-from .base import INACCURATE, INFEASIBLE, MAX_ITER, OPTIMAL, SOLVER_ERROR, Backend, BackendError, QPResult, QPStructure
-from .polish import ActiveSetPolish
+from quadstudy.backends.base import (
+    INACCURATE,
+    INFEASIBLE,
+    MAX_ITER,
+    OPTIMAL,
+    SOLVER_ERROR,
+    Backend,
+    BackendError,
+    QPResult,
+    QPStructure,
+)
+from quadstudy.backends.polish import ActiveSetPolish
 
 _OUT = proxsuite.proxqp.QPSolverOutput
 _GUESS = proxsuite.proxqp.InitialGuess

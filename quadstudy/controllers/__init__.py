@@ -1,13 +1,9 @@
-"""Controllers behind one interface (``base.Controller``); their study-file specs by ``kind``."""
+"""Controllers behind one interface (``base.Controller``); their study-file specs (``specs``) by ``kind``.
 
-from typing import Annotated, Union
+Importing this package loads the specs only; a controller's implementation is imported by its
+spec's ``build()``.
+"""
 
-from pydantic import Field
+from quadstudy.controllers.specs import ControllerSpec, MPCSpec, PIDSpec
 
-from .base import ContinuousLaw, ControlAction, Controller, StepLog
-from .mpc import MPCSpec
-from .pid import PIDSpec
-
-ControllerSpec = Annotated[Union[MPCSpec, PIDSpec], Field(discriminator="kind")]
-
-__all__ = ["ContinuousLaw", "ControlAction", "Controller", "StepLog", "MPCSpec", "PIDSpec", "ControllerSpec"]
+__all__ = ["MPCSpec", "PIDSpec", "ControllerSpec"]

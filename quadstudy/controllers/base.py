@@ -13,8 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..backends.base import NO_QP
-from ..model import LinearModel
+from quadstudy.backends.base import NO_QP
+from quadstudy.vehicle.model import LinearModel
+from quadstudy.vehicle.plants import ContinuousLaw
 
 
 @dataclass
@@ -38,21 +39,6 @@ class StepLog:
             qp_solved=np.zeros(samples, dtype=bool),
             active_constraints=np.zeros(samples, dtype=int),
         )
-
-
-@dataclass(frozen=True)
-class ContinuousLaw:
-    """Feedback acting inside each sample interval, with a controller state c (nc,):
-
-        u(t) = u_k + gain_x x(t) + gain_c c(t),     c'(t) = rate_k + rate_x x(t)
-
-    u_k and rate_k are held over the interval (returned by ``step``); the matrices are constant.
-    gain_x (4, 12), gain_c (4, nc), rate_x (nc, 12).
-    """
-
-    gain_x: np.ndarray
-    gain_c: np.ndarray
-    rate_x: np.ndarray
 
 
 @dataclass

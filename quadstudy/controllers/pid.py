@@ -9,32 +9,15 @@ a backward-difference derivative and its output is held.
 
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat
-from ..naming import Label
 
-from ..model import N_INPUTS, N_STATES
-from .base import ContinuousLaw, ControlAction, Controller
+from quadstudy.controllers.base import ControlAction, Controller
+from quadstudy.controllers.specs import PIDSpec
+from quadstudy.vehicle.model import N_INPUTS, N_STATES
+from quadstudy.vehicle.plants import ContinuousLaw
 
 Z, ZDOT = 2, 8
 ONES = np.ones((N_INPUTS, 1))
-
-
-class PIDSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    kind: Literal["pid"]
-    label: Label = None
-    kp: NonNegativeFloat = 20.0
-    ki: NonNegativeFloat = 0.0
-    kd: NonNegativeFloat = 20.0
-    mode: Literal["continuous", "discrete"] = "continuous"
-    derivative: Literal["error", "measurement"] = Field("error", description="differentiate e or -z")
-
-    def build(self) -> Controller:
-        return ContinuousPID(self) if self.mode == "continuous" else DiscretePID(self)
 
 
 class _AltitudePID(Controller):

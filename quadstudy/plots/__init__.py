@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import stability
-from ..stability import CaseRecord
-from . import figures
-from .paper import PAPER_FIGURES, Missing
-from .style import FORMATS, save
+from quadstudy.analysis import stability
+from quadstudy.analysis.stability import CaseRecord
+from quadstudy.plots import figures
+from quadstudy.plots.paper import PAPER_FIGURES, Missing
+from quadstudy.plots.style import FORMATS, save
 
 CASES_DIR = "cases"
 OVERVIEW = "stability_overview"

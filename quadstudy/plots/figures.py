@@ -12,13 +12,15 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from .. import metrics
-from ..case import CaseSpec
-from ..params import QuadParams
-from ..stability import CaseRecord, fallback_steps, stability_row, vstar_increase_steps
-from ..summary import step_columns
-from ..trajectory import FORCE_NAMES, INPUT_NAMES, OUTPUT_NAMES
-from .style import (
+from quadstudy.analysis import metrics
+from quadstudy.analysis.stability import (
+    CaseRecord,
+    fallback_steps,
+    stability_row,
+    vstar_increase_steps,
+)
+from quadstudy.analysis.summary import step_columns
+from quadstudy.plots.style import (
     AXIS_LABELS,
     BOUND,
     DIVERGED_MARKER,
@@ -31,6 +33,9 @@ from .style import (
     new_figure,
     styled,
 )
+from quadstudy.results.trajectory import FORCE_NAMES, INPUT_NAMES, OUTPUT_NAMES
+from quadstudy.study.case import CaseSpec
+from quadstudy.vehicle.params import QuadParams
 
 OUTPUT_INDEX = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 WIDTH = 7.5

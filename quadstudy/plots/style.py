@@ -13,7 +13,7 @@ import matplotlib
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..atomic import atomic_path
+from quadstudy.results.atomic import atomic_path
 
 FORMATS = ("png", "svg", "pdf")
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .collect import ProfileResults, ReportError, collect
-from .render import FORMATS, render
-from .tables import Cell, Table, build_tables
+from quadstudy.report.collect import ProfileResults, ReportError, collect
+from quadstudy.report.render import FORMATS, render
+from quadstudy.report.tables import Cell, Table, build_tables
 
 #: What each SPEC profile is (SPEC section 6), printed under its heading.
 PROFILE_DESCRIPTIONS = {

@@ -8,13 +8,15 @@ says so. Case logs (MCAP, beside the summary) are read only when a table needs t
 
 from __future__ import annotations
 
+from quadstudy.errors import QuadstudyError
+
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
-from ..mcaplog import CaseLog, read_case_log
-from ..runner import SUMMARY_FILE
+from quadstudy.results.layout import SUMMARY_FILE
+from quadstudy.results.mcaplog import CaseLog, read_case_log
 
 #: Profiles of SPEC section 6, reported first, and the study file that produces each.
 PROFILE_STUDIES = {"paper": "studies/paper.yaml", "paper_match": "studies/paper_match.yaml"}
@@ -22,12 +24,8 @@ DEFAULT_ROOT = Path("results")  # quadstudy run's --out and quadstudy report's -
 SOURCE = "source"  # added column: the folder holding the row's summary.csv and MCAP logs
 
 
-class ReportError(Exception):
+class ReportError(QuadstudyError):
     """Nothing to report on. ``lines``: one message per problem."""
-
-    def __init__(self, lines: list[str]) -> None:
-        super().__init__("\n".join(lines))
-        self.lines = lines
 
 
 @dataclass

@@ -5,7 +5,7 @@ cell by cell with per-column tolerances (``TOLERANCES``), so a change of any num
 running ``studies/<profile>.yaml`` with the default backend; ``versions.json`` records the packages
 that produced them. Regenerate on purpose, from the repository root::
 
-    python -m quadstudy.report --regenerate-golden
+    python scripts/regenerate_golden.py
 
 Compared per cell: ``value`` (with the tolerance of its table and column), ``paper_value``,
 ``status``, ``study`` and ``case_id`` exactly. ``note`` and ``rel_diff`` are not compared: the first
@@ -20,14 +20,15 @@ import platform
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..backends import DEFAULT_BACKEND
-from . import build_report
-from .collect import PROFILE_STUDIES
-from .render import csv_text, parse_csv
-from .tables import is_number
+from quadstudy.backends import DEFAULT_BACKEND
+from quadstudy.report import build_report
+from quadstudy.report.collect import PROFILE_STUDIES
+from quadstudy.report.render import csv_text, parse_csv
+from quadstudy.report.tables import is_number
+from quadstudy.results.versions import package_versions
 
 VERSIONS_FILE = "versions.json"
-COMMAND = "python -m quadstudy.report --regenerate-golden"
+COMMAND = "python scripts/regenerate_golden.py"
 EXACT_FIELDS = ("paper_value", "status", "study", "case_id")
 
 
@@ -112,14 +113,6 @@ def compare(actual: list[dict], golden: list[dict], profile: str) -> list[str]:
     return lines
 
 
-def run_profiles(repo: Path, out_root: Path) -> None:
-    """Run ``studies/paper.yaml`` and ``studies/paper_match.yaml`` of ``repo`` into ``out_root``."""
-    from ..runner import run_study
-    from ..study import load_study
-
-    for study_file in PROFILE_STUDIES.values():
-        run_study(load_study(repo / study_file), out_root)
-
 
 def records_by_profile(results_root: Path) -> dict[str, list[dict]]:
     """The report's records per SPEC profile, as they read back from CSV (the golden file's types)."""
@@ -136,23 +129,7 @@ def read_versions(golden_dir: Path) -> dict[str, str]:
 
 
 def current_versions() -> dict[str, str]:
-    from ..runner import package_versions
-
     return {**package_versions(), "backend": DEFAULT_BACKEND, "machine": platform.machine()}
-
-
-def write_golden(results_root: Path, golden_dir: Path) -> list[Path]:
-    """Write every SPEC profile's records and ``versions.json`` into ``golden_dir``."""
-    golden_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-    for report in build_report(results_root):
-        if report.profile in PROFILE_STUDIES:
-            path = golden_dir / f"{report.profile}.csv"
-            path.write_text(csv_text(report.records()), encoding="utf-8")
-            written.append(path)
-    versions = {"generated_by": COMMAND, **current_versions()}
-    (golden_dir / VERSIONS_FILE).write_text(json.dumps(versions, indent=2) + "\n", encoding="utf-8")
-    return [*written, golden_dir / VERSIONS_FILE]
 
 
 def version_differences(golden_dir: Path) -> list[str]:

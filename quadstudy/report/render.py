@@ -13,8 +13,14 @@ import io
 import json
 import math
 
-from .published import TABLE1
-from .tables import EXTRA_TABLE1_ROWS, RECORD_FIELDS, Cell, Table, is_number
+from quadstudy.report.published import TABLE1
+from quadstudy.report.tables import (
+    EXTRA_TABLE1_ROWS,
+    RECORD_FIELDS,
+    Cell,
+    Table,
+    is_number,
+)
 
 FORMATS = ("markdown", "csv", "latex", "json")
 

@@ -15,14 +15,14 @@ import numpy as np
 import pandas as pd
 from pydantic import ValidationError
 
-from .. import metrics
-from ..backends.base import INACCURATE, INFEASIBLE, MAX_ITER, SOFT, SOLVER_ERROR
-from ..case import CaseSpec
-from ..mcaplog import to_trajectory
-from ..params import QuadParams
-from ..trajectory import Trajectory
-from . import published
-from .collect import ProfileResults, how_to_get
+from quadstudy.analysis import metrics
+from quadstudy.backends.base import INACCURATE, INFEASIBLE, MAX_ITER, SOFT, SOLVER_ERROR
+from quadstudy.report import published
+from quadstudy.report.collect import ProfileResults, how_to_get
+from quadstudy.results.mcaplog import to_trajectory
+from quadstudy.results.trajectory import Trajectory
+from quadstudy.study.case import CaseSpec
+from quadstudy.vehicle.params import QuadParams
 
 Value = float | int | str | None
 MISSING = "missing"  # Cell.status of a cell whose case is not in the results

@@ -33,17 +33,24 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeInt, PositiveInt, ValidationError
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeInt,
+    PositiveInt,
+    ValidationError,
+)
 
-from .backends import REGISTRY
-from .case import CaseSettings, CaseSpec
-from .controllers import ControllerSpec
-from .disturbances import Disturbance
-from .limits import HARD_LIMITS, Limits
-from .naming import Name
-from .params import ParameterOverrides
-from .references import Reference
-from .validation import StudyError, format_errors, read_yaml
+from quadstudy.backends import REGISTRY
+from quadstudy.controllers import ControllerSpec
+from quadstudy.naming import Name
+from quadstudy.signals.disturbances import Disturbance
+from quadstudy.signals.references import Reference
+from quadstudy.study.case import CaseSettings, CaseSpec
+from quadstudy.study.limits import HARD_LIMITS, Limits
+from quadstudy.study.reading import StudyError, format_errors, read_yaml
+from quadstudy.vehicle.params import ParameterOverrides
 
 AXES = ("controller", "reference", "horizon", "disturbance", "backend", "parameters", "plant", "seed")
 #: A case id longer than this would make file names too long for common file systems (255 bytes).
@@ -314,8 +321,8 @@ def _check_solver_settings(cases: list[CaseSpec], path: Path) -> None:
     misspelt setting is reported now rather than as a failure of every case."""
     import numpy as np
 
-    from .backends import BackendError, make_backend
-    from .backends.base import USABLE, QPStructure
+    from quadstudy.backends import BackendError, make_backend
+    from quadstudy.backends.base import USABLE, QPStructure
 
     tried, lines = set(), []
     for case in cases:

@@ -11,14 +11,13 @@ import time as clock
 
 import numpy as np
 
-from .case import CaseSpec
-from .controllers import Controller, StepLog
-from .disturbances import sampled_forces
-from .model import N_INPUTS, N_STATES, LinearModel
-from .params import QuadParams
-from .plant import PLANTS
-from .trajectory import STATE_NAMES, Trajectory
-
+from quadstudy.controllers.base import Controller, StepLog
+from quadstudy.results.trajectory import STATE_NAMES, Trajectory
+from quadstudy.signals.disturbances import sampled_forces
+from quadstudy.study.case import CaseSpec
+from quadstudy.vehicle.model import N_INPUTS, N_STATES, LinearModel
+from quadstudy.vehicle.params import QuadParams
+from quadstudy.vehicle.plants import PLANTS
 
 NO_RATE = np.zeros(0)  # the controller-state input of a controller without a ContinuousLaw
 

@@ -8,11 +8,11 @@ from collections import Counter
 
 import numpy as np
 
-from . import metrics
-from .backends.base import NO_QP, STATUSES, USABLE
-from .case import CaseSpec
-from .params import QuadParams
-from .trajectory import Trajectory
+from quadstudy.analysis import metrics
+from quadstudy.backends.base import NO_QP, STATUSES, USABLE
+from quadstudy.results.trajectory import Trajectory
+from quadstudy.study.case import CaseSpec
+from quadstudy.vehicle.params import QuadParams
 
 #: Columns that measure this machine's speed rather than the case; they differ between two runs.
 TIMING_COLUMNS = ("solve_time_p50_us", "solve_time_p99_us")

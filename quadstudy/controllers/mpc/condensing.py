@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..backends.base import QPStructure
+from quadstudy.backends.base import QPStructure
 
 
 @dataclass(frozen=True)

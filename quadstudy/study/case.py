@@ -6,13 +6,21 @@ import hashlib
 import json
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeInt, PositiveFloat, ValidationInfo, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeInt,
+    PositiveFloat,
+    ValidationInfo,
+    field_validator,
+)
 
-from .controllers import ControllerSpec, MPCSpec
-from .disturbances import Disturbance, MeasurementNoise
-from .params import ParameterOverrides
-from .references import Reference, StepReference
-from .trajectory import STATE_NAMES
+from quadstudy.controllers import ControllerSpec, MPCSpec
+from quadstudy.results.trajectory import STATE_NAMES
+from quadstudy.signals.disturbances import Disturbance, MeasurementNoise
+from quadstudy.signals.references import Reference, StepReference
+from quadstudy.vehicle.params import ParameterOverrides
 
 StateName = Literal["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot", "p", "q", "r"]
 #: At most this many samples per case (a guard against a typo such as sample_time: 0.00002).

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 
-from ..backends.base import OPTIMAL, SOLVER_ERROR, QPResult
+from quadstudy.backends.base import OPTIMAL, SOLVER_ERROR, QPResult
 
 
 @dataclass(frozen=True)
@@ -90,8 +90,13 @@ class SparseProxsuite:
     def __init__(self, data: SparseMPC, qp, gain: np.ndarray, settings: dict | None = None) -> None:
         import proxsuite
 
-        from ..backends.polish import ActiveSetPolish
-        from ..backends.proxsuite_ import DEFAULT_SETTINGS, OWN_SETTINGS, STATUS_MAP, apply_settings
+        from quadstudy.backends.polish import ActiveSetPolish
+        from quadstudy.backends.proxsuite_ import (
+            DEFAULT_SETTINGS,
+            OWN_SETTINGS,
+            STATUS_MAP,
+            apply_settings,
+        )
 
         settings = {**OWN_SETTINGS, **DEFAULT_SETTINGS, **(settings or {})}
         self.warm = settings.pop("warm_start") != "none"

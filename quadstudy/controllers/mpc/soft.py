@@ -23,9 +23,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..backends import make_backend
-from ..backends.base import SOFT, USABLE, QPStructure
-from ..model import N_INPUTS
+from quadstudy.backends import make_backend
+from quadstudy.backends.base import SOFT, USABLE, QPStructure
+from quadstudy.vehicle.model import N_INPUTS
 
 #: rho_1 and rho_2 relative to max(diag H), and the slack bound S (rad).
 LINEAR_WEIGHT, QUADRATIC_WEIGHT, SLACK_LIMIT = 1e4, 1.0, 1e3

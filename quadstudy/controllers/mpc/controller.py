@@ -8,65 +8,29 @@ small products themselves.
 
 from __future__ import annotations
 
-import math
-from typing import Any, Literal, Union
-
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, model_validator
 from scipy.linalg import solve_discrete_are
-from scipy.linalg.blas import daxpy as _daxpy, dgemv as _dgemv, idamax as _idamax
+from scipy.linalg.blas import daxpy as _daxpy
+from scipy.linalg.blas import dgemv as _dgemv
+from scipy.linalg.blas import idamax as _idamax
 
-from ..naming import Label
-
-from ..backends import DEFAULT_BACKEND, REGISTRY, make_backend
-from ..backends.base import UNCONSTRAINED, USABLE
-from ..model import ANGLE_INDEX, N_INPUTS, N_STATES, OUTPUT_INDEX, VELOCITY_INDEX, LinearModel
-from ..params import ParameterOverrides
-from .base import ControlAction, Controller
-from .condensing import CondensedQP, condense
-from .soft import soft_fallback
+from quadstudy.backends import make_backend
+from quadstudy.backends.base import UNCONSTRAINED, USABLE
+from quadstudy.controllers.base import ControlAction, Controller
+from quadstudy.controllers.mpc.condensing import CondensedQP, condense
+from quadstudy.controllers.mpc.soft import soft_fallback
+from quadstudy.controllers.specs import MPCSpec
+from quadstudy.vehicle.model import (
+    ANGLE_INDEX,
+    N_INPUTS,
+    N_STATES,
+    OUTPUT_INDEX,
+    VELOCITY_INDEX,
+    LinearModel,
+)
 
 ACTIVE_TOLERANCE = 1e-7
-
-
-class MPCSpec(BaseModel):
-    """Study-file definition of the MPC (SPEC section 2 defaults)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    kind: Literal["mpc"]
-    label: Label = None
-    horizon: PositiveInt = 5
-    q: PositiveFloat = Field(1e3, description="output (or state) tracking weight")
-    r: PositiveFloat = Field(1.0, description="input weight, R = r I_4")
-    cost: Literal["output", "state"] = "output"
-    terminal: Literal["dare", "stage", "none"] = "dare"
-    velocity_reference: bool = False
-    input_bound: Union[PositiveFloat, Literal["hover"], None] = Field(
-        "hover", description="|u_i| bound in N; 'hover' = m g / 4; null = unconstrained")
-    angle_bounds: Union[tuple[PositiveFloat, PositiveFloat, PositiveFloat], None] = (math.pi, math.pi / 2, math.pi)
-    backend: Literal[tuple(REGISTRY)] = DEFAULT_BACKEND  # type: ignore[valid-type]
-    solver_settings: dict[str, Any] = Field(default_factory=dict)
-    shortcut: bool = Field(True, description="take the unconstrained minimiser when it is feasible")
-    condensing: Literal["prestabilized", "plain"] = Field(
-        "prestabilized", description="plain: u_i = v_i (eqs. 4.6-4.9 as printed); prestabilized: "
-        "u_i = -K x_i + v_i with the LQR gain K, the same QP in better-conditioned variables")
-    formulation: Literal["condensed", "sparse"] = Field(
-        "condensed", description="sparse: solve the QP steps in the uncondensed form (states as variables, "
-        "ProxQP sparse; proxsuite backend only), same answer; the shortcut stays the condensed minimiser")
-    fallback: Literal["shift", "hold", "zero", "soft"] = Field("shift", description="input when the QP fails; soft: "
-                                                               "the QP with slack-penalised angle bounds (soft.py)")
-    model_parameters: ParameterOverrides = Field(default_factory=ParameterOverrides)
-
-    @model_validator(mode="after")
-    def _sparse_needs_proxsuite(self) -> "MPCSpec":
-        if self.formulation == "sparse" and self.backend != "proxsuite":
-            raise ValueError(f"formulation 'sparse' needs the proxsuite backend, not {self.backend!r}")
-        return self
-
-    def build(self) -> "MPCController":
-        return MPCController(self)
 
 
 def weights(spec: MPCSpec, model: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -155,7 +119,10 @@ class MPCController(Controller):
 
     def _sparse_backend(self, model, stage, terminal, r, gain, input_bound, horizon):
         """(the sparse formulation's solver, the map X_ref -> its states' gradient (12N, N r))."""
-        from .sparse import SparseProxsuite, sparse_mpc
+        from quadstudy.backends.proxsuite_sparse import (
+            SparseProxsuite,
+            sparse_mpc,
+        )
 
         spec, qp = self.spec, self.qp
         data = sparse_mpc(model.ad, model.bd, stage, terminal, r, horizon, input_bound,
@@ -336,4 +303,4 @@ def _shifted(values: np.ndarray, index: np.ndarray) -> np.ndarray:
     return out
 
 
-__all__ = ["MPCSpec", "MPCController", "weights"]
+__all__ = ["MPCController", "weights"]

@@ -11,10 +11,10 @@ from typing import Annotated, Literal, Union
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
-from .naming import Label
 
-from .disturbances import at_or_after
-from .model import N_STATES, OUTPUT_INDEX, VELOCITY_INDEX
+from quadstudy.naming import Label
+from quadstudy.signals.disturbances import at_or_after
+from quadstudy.vehicle.model import N_STATES, OUTPUT_INDEX, VELOCITY_INDEX
 
 AXES = {"x": 0, "y": 1, "z": 2, "psi": 3}
 Point = tuple[float, float, float, float]

@@ -17,29 +17,26 @@
 
 from __future__ import annotations
 
-import functools
-import platform
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
-from . import executors
-from .atomic import atomic_path, remove_stale_temporaries, write_atomic
-from .case import CaseSpec
-from .mcaplog import encode_case_log, read_metadata
-from .simulator import simulate
-from .study import Study
-from .summary import row_from_json, row_to_json, summarize
-from .trajectory import Trajectory
+from quadstudy.analysis.summary import row_from_json, row_to_json, summarize
+from quadstudy.results.atomic import atomic_path, remove_stale_temporaries, write_atomic
+from quadstudy.results.layout import SUMMARY_FILE, log_path
+from quadstudy.results.mcaplog import encode_case_log, read_metadata
+from quadstudy.results.trajectory import Trajectory
+from quadstudy.results.versions import package_versions
+from quadstudy.run import executors
+from quadstudy.run.simulate import simulate
+from quadstudy.study.case import CaseSpec
+from quadstudy.study.definition import Study
 
-SUMMARY_FILE = "summary.csv"
 #: The MCAP metadata record that lets ``resume`` reuse a log: case_hash, summary_row (JSON).
 RUN_RECORD = "quadstudy.run"
-PACKAGES = ("quadstudy", "numpy", "scipy", "pydantic", "mcap", "proxsuite", "cvxpy", "clarabel", "daqp")
 #: Case statuses a resumed run reuses (a failed case is run again).
 REUSABLE = ("ok", "diverged")
 
@@ -77,18 +74,6 @@ class RunOptions:
     scheduler: str | None = None
     resume: bool = False
     notes: list[str] = field(default_factory=list)  # what the run wants said (version mismatches, ...)
-
-
-@functools.cache
-def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages that shape the numbers (read without importing)."""
-    versions = {"python": platform.python_version()}
-    for package in PACKAGES:
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            continue
-    return versions
 
 
 def with_backend(case: CaseSpec, backend: str | None) -> CaseSpec:
@@ -148,7 +133,7 @@ def _outcome(case: CaseSpec, status: str, message: str, row: dict, reused: bool 
 def case_log_path(out_dir: Path, case_id: str) -> Path:
     """``out_dir/<case id>.mcap``, refusing any id that would land elsewhere (ids come from
     validated names, so this only guards against a bug)."""
-    path = out_dir / f"{case_id}.mcap"
+    path = log_path(out_dir, case_id)
     if Path(case_id).name != case_id or case_id.startswith(".") or path.parent != out_dir:
         raise ValueError(f"case id {case_id!r} is not a plain file name")
     return path
@@ -253,6 +238,6 @@ def total_fallback_steps(outcomes: Iterable[CaseOutcome]) -> tuple[int, int]:
     return sum(counts), sum(count > 0 for count in counts)
 
 
-__all__ = ["CaseOutcome", "CaseResult", "RunOptions", "SUMMARY_FILE", "RUN_RECORD", "run_study", "compute_case",
-           "reusable_outcome", "package_versions", "with_backend", "failed_trajectory", "write_summary",
+__all__ = ["CaseOutcome", "CaseResult", "RunOptions", "RUN_RECORD", "run_study", "compute_case",
+           "reusable_outcome", "with_backend", "failed_trajectory", "write_summary",
            "total_fallback_steps"]

@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import write_atomic
-from .backends.base import NO_QP, USABLE
-from .case import CaseSpec
-from .mcaplog import read_case_log, to_trajectory
-from .runner import SUMMARY_FILE
-from .summary import summarize
-from .trajectory import Trajectory
+from quadstudy.analysis.summary import summarize
+from quadstudy.backends.base import NO_QP, USABLE
+from quadstudy.results.atomic import write_atomic
+from quadstudy.results.layout import SUMMARY_FILE
+from quadstudy.results.mcaplog import read_case_log, to_trajectory
+from quadstudy.results.trajectory import Trajectory
+from quadstudy.study.case import CaseSpec
 
 #: "growing": the final position error exceeds this many times the largest error of the first half
 #: of the run (and GROWTH_FLOOR_M): the loop is blowing up but had not crossed divergence_limit.

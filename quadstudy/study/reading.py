@@ -11,6 +11,8 @@
 
 from __future__ import annotations
 
+from quadstudy.errors import QuadstudyError
+
 import difflib
 import math
 import re
@@ -22,18 +24,14 @@ from typing import Any, Literal, Union, get_args, get_origin
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from .naming import NAME_PATTERN
+from quadstudy.naming import NAME_PATTERN
 
 #: A study file may hold at most this many values (scalars and containers, aliases expanded).
 MAX_VALUES = 1_000_000
 
 
-class StudyError(Exception):
+class StudyError(QuadstudyError):
     """Invalid study input. ``lines``: one message per problem, each naming file and key path."""
-
-    def __init__(self, lines: list[str]) -> None:
-        super().__init__("\n".join(lines))
-        self.lines = lines
 
 
 # --- YAML ---------------------------------------------------------------------------------------

@@ -7,13 +7,38 @@ Impulses (a PID's derivative kick, an impulse disturbance) change velocities at 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .controllers.base import ContinuousLaw
-from .model import (N_INPUTS, N_STATES, VELOCITY_INDEX, LinearModel, dynamics, force_input_matrix, rotation_zyx,
-                    rotor_torques, zoh)
+from quadstudy.vehicle.model import (
+    N_INPUTS,
+    N_STATES,
+    VELOCITY_INDEX,
+    LinearModel,
+    dynamics,
+    force_input_matrix,
+    rotation_zyx,
+    rotor_torques,
+    zoh,
+)
 
 RATE_INDEX = np.array([9, 10, 11])
+
+
+@dataclass(frozen=True)
+class ContinuousLaw:
+    """Feedback acting inside each sample interval, with a controller state c (nc,):
+
+        u(t) = u_k + gain_x x(t) + gain_c c(t),     c'(t) = rate_k + rate_x x(t)
+
+    u_k and rate_k are held over the interval (returned by ``step``); the matrices are constant.
+    gain_x (4, 12), gain_c (4, nc), rate_x (nc, 12).
+    """
+
+    gain_x: np.ndarray
+    gain_c: np.ndarray
+    rate_x: np.ndarray
 
 
 class LinearPlant:
@@ -60,7 +85,9 @@ class NonlinearPlant:
             u_now = u + law.gain_x @ x + law.gain_c @ c
             return np.concatenate([dynamics(x, u_now, params, force), rate + law.rate_x @ x])
 
-        from scipy.integrate import solve_ivp  # here: scipy.integrate costs ~0.2 s to import, linear runs skip it
+        from scipy.integrate import (
+            solve_ivp,  # here: scipy.integrate costs ~0.2 s to import, linear runs skip it
+        )
 
         solution = solve_ivp(rhs, (0.0, self.model.ts), state, method="DOP853", rtol=self.rtol, atol=self.atol)
         return solution.y[:, -1]

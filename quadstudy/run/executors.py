@@ -23,12 +23,14 @@ results are consumed (written) as they come.
 
 from __future__ import annotations
 
+from quadstudy.errors import QuadstudyError
+
 import multiprocessing
 import os
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from typing import Any
 
 EXECUTORS = ("local", "dask")
@@ -36,11 +38,11 @@ EXECUTORS = ("local", "dask")
 CONNECT_TIMEOUT = 10.0
 
 
-class ExecutorError(Exception):
+class ExecutorError(QuadstudyError):
     """An executor could not start (a scheduler that does not answer, dask not installed)."""
 
 
-class WorkerDied(Exception):
+class WorkerDied(QuadstudyError):
     """The worker process running an item died before returning (it, or an item next to it,
     crashed the process)."""
 
@@ -167,6 +169,6 @@ def dask(function: Callable, items: list, client) -> Iterator[tuple[int, Any]]:
 
 def worker_versions(client) -> dict[str, dict[str, str]]:
     """Worker address -> the package versions there (``runner.package_versions``)."""
-    from .runner import package_versions
+    from quadstudy.results.versions import package_versions
 
     return client.run(package_versions)

@@ -9,9 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
-from .params import QuadParams
+from quadstudy.vehicle.params import QuadParams
 
 N_STATES, N_INPUTS, N_OUTPUTS = 12, 4, 4
 OUTPUT_INDEX = np.array([0, 1, 2, 5])  # rows of C, eq. 2.18
@@ -96,6 +95,8 @@ def force_input_matrix(params: QuadParams) -> np.ndarray:
 
 def zoh(a: np.ndarray, b: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretization (MATLAB ``c2d`` default) via the augmented expm."""
+    from scipy.linalg import expm  # here, not at the top: reading a log or a study needs no scipy.linalg
+
     n, m = b.shape
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n], augmented[:n, n:] = a, b

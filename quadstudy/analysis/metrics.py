@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadstudy.trajectory import OUTPUT_NAMES
+from quadstudy.results.trajectory import OUTPUT_NAMES
 
 
 def rmse(signal: np.ndarray, reference: np.ndarray) -> float:

@@ -46,11 +46,11 @@ import time
 import numpy as np
 from scipy.linalg.blas import daxpy, dgemv
 
-from .case import CaseSpec
-from .executors import single_threaded_blas
-from .controllers import ControlAction, Controller, StepLog
-from .controllers.mpc import MPCController
-from .simulator import case_models, simulate
+from quadstudy.controllers.base import ControlAction, Controller, StepLog
+from quadstudy.controllers.mpc.controller import MPCController
+from quadstudy.run.executors import single_threaded_blas
+from quadstudy.run.simulate import case_models, simulate
+from quadstudy.study.case import CaseSpec
 
 ROW_KEYS = ("backend", "N", "median_us", "p90_us", "p99_us", "max_us", "qp_share", "max_dev", "floor_median_us",
             "ratio", "qp_median_us", "qp_p99_us", "warm_share", "numpy_floor_median_us", "first_solve_us", "setup_ms",
@@ -169,9 +169,9 @@ def reference_inputs(case: CaseSpec, states: np.ndarray) -> np.ndarray:
     import clarabel
     from scipy import sparse
 
-    from .controllers.mpc import weights
-    from .controllers.sparse import sparse_mpc
-    from .model import ANGLE_INDEX
+    from quadstudy.backends.proxsuite_sparse import sparse_mpc
+    from quadstudy.controllers.mpc.controller import weights
+    from quadstudy.vehicle.model import ANGLE_INDEX
 
     _, model = case_models(case)
     spec, horizon = case.controller, case.controller.horizon

@@ -36,8 +36,8 @@ from mcap.reader import make_reader
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from quadstudy import __version__
-from quadstudy.atomic import write_atomic
-from quadstudy.trajectory import (
+from quadstudy.results.atomic import write_atomic
+from quadstudy.results.trajectory import (
     CASE_STATUSES,
     FORCE_NAMES,
     INPUT_NAMES,

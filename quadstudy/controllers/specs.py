@@ -1,0 +1,88 @@
+"""What a study file says about a controller: pydantic specs, pure data (SPEC sections 2-3 defaults).
+
+``build()`` makes the controller a case runs; the implementations are imported only then, so reading
+a study or a log loads no solver.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    PositiveInt,
+    model_validator,
+)
+
+from quadstudy.backends import DEFAULT_BACKEND, REGISTRY
+from quadstudy.naming import Label
+from quadstudy.vehicle.params import ParameterOverrides
+
+if TYPE_CHECKING:
+    from quadstudy.controllers.base import Controller
+
+
+class MPCSpec(BaseModel):
+    """Study-file definition of the MPC (SPEC section 2 defaults)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: Literal["mpc"]
+    label: Label = None
+    horizon: PositiveInt = 5
+    q: PositiveFloat = Field(1e3, description="output (or state) tracking weight")
+    r: PositiveFloat = Field(1.0, description="input weight, R = r I_4")
+    cost: Literal["output", "state"] = "output"
+    terminal: Literal["dare", "stage", "none"] = "dare"
+    velocity_reference: bool = False
+    input_bound: Union[PositiveFloat, Literal["hover"], None] = Field(
+        "hover", description="|u_i| bound in N; 'hover' = m g / 4; null = unconstrained")
+    angle_bounds: Union[tuple[PositiveFloat, PositiveFloat, PositiveFloat], None] = (math.pi, math.pi / 2, math.pi)
+    backend: Literal[tuple(REGISTRY)] = DEFAULT_BACKEND  # type: ignore[valid-type]
+    solver_settings: dict[str, Any] = Field(default_factory=dict)
+    shortcut: bool = Field(True, description="take the unconstrained minimiser when it is feasible")
+    condensing: Literal["prestabilized", "plain"] = Field(
+        "prestabilized", description="plain: u_i = v_i (eqs. 4.6-4.9 as printed); prestabilized: "
+        "u_i = -K x_i + v_i with the LQR gain K, the same QP in better-conditioned variables")
+    formulation: Literal["condensed", "sparse"] = Field(
+        "condensed", description="sparse: solve the QP steps in the uncondensed form (states as variables, "
+        "ProxQP sparse; proxsuite backend only), same answer; the shortcut stays the condensed minimiser")
+    fallback: Literal["shift", "hold", "zero", "soft"] = Field("shift", description="input when the QP fails; soft: "
+                                                               "the QP with slack-penalised angle bounds (soft.py)")
+    model_parameters: ParameterOverrides = Field(default_factory=ParameterOverrides)
+
+    @model_validator(mode="after")
+    def _sparse_needs_proxsuite(self) -> "MPCSpec":
+        if self.formulation == "sparse" and self.backend != "proxsuite":
+            raise ValueError(f"formulation 'sparse' needs the proxsuite backend, not {self.backend!r}")
+        return self
+
+    def build(self) -> Controller:
+        from quadstudy.controllers.mpc.controller import MPCController
+
+        return MPCController(self)
+
+
+class PIDSpec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: Literal["pid"]
+    label: Label = None
+    kp: NonNegativeFloat = 20.0
+    ki: NonNegativeFloat = 0.0
+    kd: NonNegativeFloat = 20.0
+    mode: Literal["continuous", "discrete"] = "continuous"
+    derivative: Literal["error", "measurement"] = Field("error", description="differentiate e or -z")
+
+    def build(self) -> Controller:
+        from quadstudy.controllers.pid import ContinuousPID, DiscretePID
+
+        return ContinuousPID(self) if self.mode == "continuous" else DiscretePID(self)
+
+
+ControllerSpec = Annotated[Union[MPCSpec, PIDSpec], Field(discriminator="kind")]
