@@ -6,7 +6,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from pathlib import Path
-from typing import Optional
+from typing import Literal, Optional
 
 import typer
 
@@ -151,18 +151,36 @@ def schema() -> None:
     typer.echo(json.dumps(json_schema(), indent=2))
 
 
+#: report.FORMATS and report.study_tables.STATS (a test checks), without importing the report here.
+ReportFormat = Literal["markdown", "csv", "latex", "json", "html"]
+Stat = Literal["mean", "std", "min", "max", "count"]
+
+
 @command
 def report(
-    results: Path = typer.Option(Path("results"), "--results", help="Results root: one folder per study with summary.csv."),
-    format: str = typer.Option("markdown", "--format", help="markdown, csv, latex or json."),
+    results: Path = typer.Option(Path("results"), "--results", help="A results root (one folder per study with "
+                                 "summary.csv) or one study folder."),
+    format: ReportFormat = typer.Option("markdown", "--format",
+                               help="html: one self-contained page with the figures (needs matplotlib)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write to FILE instead of standard output."),
+    pivot: Optional[str] = typer.Option(None, "--pivot", metavar="ROWS,COLUMNS",
+                                        help="Per study: one metric over two axes, e.g. horizon,mass (needs --metric); "
+                                        "cases differing only by seed share a cell."),
+    metric: Optional[str] = typer.Option(None, "--metric", metavar="NAME", help="The metric of --pivot: a summary "
+                                         "column such as rmse_norm, rise_time_s, max_abs_u."),
+    stat: Stat = typer.Option("mean", "--stat",
+                             help="What a --pivot cell shows, over its ok cases."),
+    compare: Optional[str] = typer.Option(None, "--compare", metavar="AXIS=A,B",
+                                          help="Per study: (B - A) / |A| of every metric, e.g. controller=pid,mpc."),
 ) -> None:
-    """The paper's Tables 1-4 beside ours, disturbance and stability summaries, from run's results (no simulation)."""
-    from quadstudy.report import FORMATS, build_report, render
+    """The paper's Tables 1-4 beside ours, disturbance and stability summaries, and every study's own
+    table, from run's results (no simulation). With --pivot or --compare: only those tables."""
+    from quadstudy.report import TableRequest, build_report, render
 
-    if format not in FORMATS:
-        _fail([f"--format: unknown format {format!r}; one of {', '.join(FORMATS)}"])
-    text = render(build_report(results), format)
+    if format == "html" and (pivot or compare):
+        _fail(["--format html: the page holds every table; --pivot and --compare are for the text formats"])
+    reports = build_report(results, TableRequest(pivot, metric, stat, compare))
+    text = _html_page(reports, results) if format == "html" else render(reports, format)
     if out is None:
         typer.echo(text, nl=False)
     else:
@@ -170,6 +188,34 @@ def report(
 
         write_atomic(out, text)
         typer.echo(f"wrote {out}", err=True)
+
+
+def _html_page(reports, results: Path) -> str:
+    """The report page, with the figures ``quadstudy plot`` draws for ``results`` (into a scratch folder)."""
+    import tempfile
+
+    from quadstudy.report.html import FigureSet, html_page
+
+    plot_results = _plotting()
+    with tempfile.TemporaryDirectory(prefix="quadstudy-report-") as scratch:
+        try:
+            drawn = plot_results(results, Path(scratch), "png")
+        except ValueError as error:  # no case logs: a page of tables only, saying so
+            typer.echo(f"note: no figures: {error}", err=True)
+            drawn = []
+        figures = [FigureSet.read(plot.folder.name, plot.written, plot.out_dir, plot.stability_rows) for plot in drawn]
+    return html_page(reports, figures, str(results))
+
+
+def _plotting():
+    """``plots.plot_results``, or a clear exit when matplotlib is not installed."""
+    try:
+        from quadstudy.plots import plot_results
+    except ModuleNotFoundError as error:
+        if error.name != "matplotlib":
+            raise
+        _fail(["quadstudy plot needs matplotlib: pip install '.[plot]' in the quadstudy checkout"])
+    return plot_results
 
 
 @command
@@ -180,12 +226,7 @@ def plot(
     fmt: str = typer.Option("png", "--format", help="png, svg or pdf."),
 ) -> None:
     """Regenerate the paper's figures, per-case plots and the stability table from the MCAP logs."""
-    try:
-        from quadstudy.plots import plot_results
-    except ModuleNotFoundError as error:
-        if error.name != "matplotlib":
-            raise
-        _fail(["quadstudy plot needs matplotlib: pip install '.[plot]' in the quadstudy checkout"])
+    plot_results = _plotting()
     from quadstudy.analysis.stability import verdict_counts
 
     try:

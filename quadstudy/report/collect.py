@@ -63,14 +63,15 @@ def how_to_get(profile: str, study: str, root: Path = DEFAULT_ROOT) -> str:
 
 
 def collect(root: Path) -> list[ProfileResults]:
-    """Read every ``root/*/summary.csv``; one ``ProfileResults`` per profile (SPEC ones first).
+    """Read ``root/summary.csv`` (one study folder) or else every ``root/*/summary.csv`` (a results
+    root); one ``ProfileResults`` per profile (SPEC ones first).
 
     Raises ``ReportError`` when ``root`` holds no summary at all.
     """
     root = Path(root)
-    paths = sorted(root.glob(f"*/{SUMMARY_FILE}"))
+    paths = [root / SUMMARY_FILE] if (root / SUMMARY_FILE).is_file() else sorted(root.glob(f"*/{SUMMARY_FILE}"))
     if not paths:
-        where = "does not exist" if not root.is_dir() else f"holds no */{SUMMARY_FILE}"
+        where = "does not exist" if not root.is_dir() else f"holds no {SUMMARY_FILE} nor */{SUMMARY_FILE}"
         raise ReportError([f"{root}: {where}; run `quadstudy run {PROFILE_STUDIES['paper']}` first "
                            f"(or give --results DIR)"])
     frames = [_read_summary(path) for path in paths]

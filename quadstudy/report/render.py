@@ -12,6 +12,7 @@ import csv
 import io
 import json
 import math
+import re
 
 from quadstudy.report.published import TABLE1
 from quadstudy.report.tables import (
@@ -105,6 +106,14 @@ def _rows_of(table: Table, notes: _Notes) -> list[list[str]]:
     return _table1_grid(table, notes) if table.key == "1" else _grid(table, notes)
 
 
+def table_grid(table: Table) -> tuple[list[list[str]], list[str]]:
+    """A paper table as display text: the header row, then one row per table row (Tables 2-4: body row
+    i, column j >= 1 shows ``table.cell(table.rows[i], table.columns[j - 1])``); and the notes that
+    the ``[n]`` markers in it number."""
+    notes = _Notes()
+    return _rows_of(table, notes), notes.texts
+
+
 # --- markdown -------------------------------------------------------------------------------------------
 
 def _markdown_row(texts: list[str]) -> str:
@@ -123,16 +132,30 @@ def _markdown_table(table: Table) -> list[str]:
     return [*lines, ""]
 
 
+def _frame_markdown(table) -> list[str]:
+    """A study table (``frames.FrameTable``) through pandas' ``to_markdown`` (tabulate)."""
+    rest = table.grid.shape[1] - table.axis_count
+    body = table.grid.to_markdown(index=False, disable_numparse=True,
+                                  colalign=["left"] * table.axis_count + ["right"] * rest)
+    return [f"### {table.title}", "", body, "", *(note + "  " for note in table.notes), ""]
+
+
 def markdown(reports) -> str:
-    lines = ["# quadstudy report: the paper's tables regenerated from results", "",
-             "Tables 2-4: each cell reads *ours / paper (relative difference)*. "
-             "Profiles: docs/SPEC.md section 6.", ""]
+    if any(report.tables for report in reports):
+        lines = ["# quadstudy report: the paper's tables regenerated from results", "",
+                 "Tables 2-4: each cell reads *ours / paper (relative difference)*. "
+                 "Profiles: docs/SPEC.md section 6.", ""]
+    else:
+        lines = ["# quadstudy report: the studies' own tables", ""]
     for report in reports:
         lines += [f"## Profile `{report.profile}`", "", report.description + "  " if report.description else "",
                   f"Results: {', '.join(str(s) for s in report.sources)} ({report.case_count} cases).", ""]
-        lines += [f"- {note}" for note in report.notes] + ([""] if report.notes else [])
+        notes = [*report.notes, *(f"no table: {line}" for line in report.skipped)]
+        lines += [f"- {note}" for note in notes] + ([""] if notes else [])
         for table in report.tables:
             lines += _markdown_table(table)
+        for table in report.study_tables:
+            lines += _frame_markdown(table)
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -147,25 +170,56 @@ def latex_escape(text: str) -> str:
     return "".join(_LATEX_ESCAPES.get(char, char) for char in text)
 
 
+#: A number with an exponent (7.5e-07, -1.234e+05, 1e3) not inside a word or a longer number.
+_EXPONENT = re.compile(r"(?<![\w.])(-?\d+(?:\.\d+)?)e([+-]?)0*(\d+)(?![\w.])")
+
+
+def latex_text(text: str) -> str:
+    """``text`` escaped for LaTeX, its numbers with an exponent in math mode: 7.5e-07 -> $7.5 \\times 10^{-7}$."""
+    return _EXPONENT.sub(lambda m: rf"${m[1]} \times 10^{{{'-' if m[2] == '-' else ''}{m[3]}}}$", latex_escape(text))
+
+
 def _latex_columns(table: Table, count: int) -> str:
     return "l" * count if table.key == "1" else "l" + "r" * (count - 1)
 
 
+#: "Table 2: " at the start of a title: LaTeX's \\caption numbers the table itself.
+_TABLE_NUMBER = re.compile(r"^Table \d+: ")
+
+
+def _latex_caption(title: str, profile: str) -> str:
+    return latex_text(f"{_TABLE_NUMBER.sub('', title)} (profile {profile})")
+
+
+def _latex_footnotes(texts: list[str]) -> list[str]:
+    return [r"\par\smallskip\footnotesize", *(latex_text(text) + r"\par" for text in texts)] if texts else []
+
+
 def _latex_table(table: Table, profile: str) -> list[str]:
-    caption = latex_escape(f"{table.title} (profile {profile})")
+    caption = _latex_caption(table.title, profile)
     if table.missing:
         return [f"% {caption}: missing: {latex_escape(table.missing)}", ""]
     notes = _Notes()
     header, *body = _rows_of(table, notes)
     lines = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{caption}}}",
              rf"\begin{{tabular}}{{{_latex_columns(table, len(header))}}}", r"\toprule",
-             " & ".join(latex_escape(text) for text in header) + r" \\", r"\midrule"]
-    lines += [" & ".join(latex_escape(text) for text in row) + r" \\" for row in body]
+             " & ".join(latex_text(text) for text in header) + r" \\", r"\midrule"]
+    lines += [" & ".join(latex_text(text) for text in row) + r" \\" for row in body]
     lines += [r"\bottomrule", r"\end{tabular}"]
     footnotes = [f"[{i}] {text}" for i, text in enumerate(notes.texts, 1)] + [text for text in table.notes if text]
-    if footnotes:
-        lines += [r"\par\smallskip\footnotesize", *(latex_escape(text) + r"\par" for text in footnotes)]
-    return [*lines, r"\end{table}", ""]
+    return [*lines, *_latex_footnotes(footnotes), r"\end{table}", ""]
+
+
+def _frame_latex(table) -> list[str]:
+    """A study table (``frames.FrameTable``) through pandas' ``Styler.to_latex`` (booktabs rules)."""
+    grid = table.grid.map(latex_text)
+    grid.columns = [latex_text(column) for column in grid.columns]
+    alignment = "l" * table.axis_count + "r" * (grid.shape[1] - table.axis_count)
+    text = grid.style.hide(axis="index").to_latex(
+        hrules=True, caption=_latex_caption(table.title, table.profile), column_format=alignment,
+        position="htbp", position_float="centering")
+    head = text.rstrip("\n").removesuffix(r"\end{table}").rstrip("\n")
+    return [head, *_latex_footnotes(table.notes), r"\end{table}", ""]
 
 
 def latex(reports) -> str:
@@ -173,14 +227,16 @@ def latex(reports) -> str:
     for report in reports:
         for table in report.tables:
             lines += _latex_table(table, report.profile)
+        for table in report.study_tables:
+            lines += _frame_latex(table)
     return "\n".join(lines).rstrip() + "\n"
 
 
 # --- CSV and JSON ------------------------------------------------------------------------------------------
 
-def csv_text(records: list[dict]) -> str:
+def csv_text(records: list[dict], fields: tuple[str, ...] = RECORD_FIELDS) -> str:
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=RECORD_FIELDS, lineterminator="\n")
+    writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
     writer.writeheader()
     writer.writerows({key: "" if value is None else value for key, value in record.items()} for record in records)
     return buffer.getvalue()
@@ -212,15 +268,26 @@ def json_text(records: list[dict]) -> str:
     return "[\n" + ",\n".join(json.dumps(record, allow_nan=False) for record in records) + "\n]\n"
 
 
+def _records(reports) -> tuple[list[dict], tuple[str, ...]]:
+    """Every cell's record and their fields: the paper's and the case tables' (``RECORD_FIELDS``), or,
+    for a report of pivots and comparisons only, theirs (the fields of all, in order of appearance)."""
+    own = [t for report in reports for t in report.study_tables if t.kind != "cases"]
+    if not own:
+        return [*(r for report in reports for r in report.records()),
+                *(r for report in reports for t in report.study_tables for r in t.records)], RECORD_FIELDS
+    records = [{"table": t.kind, **record} for t in own for record in t.records]
+    return records, tuple(dict.fromkeys(name for record in records for name in record))
+
+
 def render(reports, format: str) -> str:
     """The report in ``format`` (one of ``FORMATS``)."""
     if format == "markdown":
         return markdown(reports)
     if format == "latex":
         return latex(reports)
-    records = [record for report in reports for record in report.records()]
+    records, fields = _records(reports)
     if format == "csv":
-        return csv_text(records)
+        return csv_text(records, fields)
     if format == "json":
         return json_text(records)
     raise ValueError(f"unknown format {format!r}; one of {', '.join(FORMATS)}")
