@@ -147,18 +147,20 @@ def test_profiles_are_reported_separately_spec_profiles_first(tmp_path):
 
 
 def test_no_results_is_an_error_that_says_what_to_run(tmp_path):
-    with pytest.raises(ReportError, match=r"holds no \*/summary.csv; run `quadstudy run studies/paper.yaml` first"):
+    with pytest.raises(ReportError, match=r"holds no summary.csv nor \*/summary.csv; run `quadstudy run studies/paper.yaml` "
+                       "first"):
         build_report(tmp_path)
     result = CliRunner().invoke(app, ["report", "--results", str(tmp_path / "nowhere")])
     assert result.exit_code == 2
     assert "does not exist; run `quadstudy run studies/paper.yaml`" in result.output
-    result = CliRunner().invoke(app, ["report", "--results", str(tmp_path), "--format", "html"])
-    assert result.exit_code == 2 and "unknown format 'html'" in result.output
+    result = CliRunner().invoke(app, ["report", "--results", str(tmp_path), "--format", "htm"])
+    assert result.exit_code == 2 and "Invalid value for '--format'" in result.output
 
 
 def test_csv_and_json_hold_one_record_per_cell_exactly(step_results):
     reports = build_report(step_results)
     records = [record for report in reports for record in report.records()]
+    records += [record for report in reports for table in report.study_tables for record in table.records]
     assert parse_csv(render(reports, "csv")) == records
     assert json.loads(render(reports, "json")) == records
     assert list(records[0]) == ["table", "row", "column", "value", "paper_value", "rel_diff", "profile", "study",

@@ -120,15 +120,11 @@ def compare_frame(summary: pd.DataFrame, study: str, profile: str, compare: str)
     """Relative difference (B - A) / |A| of every metric, per pair of cases (``compare_cells``)."""
     axis, a, b = study_tables.parse_compare(compare)
     cells = study_tables.compare_cells(summary, axis, a, b)
-    key = list(cells.columns[:cells.columns.get_loc("metric")])
-    texts = cells.assign(text=cells.apply(_difference_text, axis=1))
-    index = key or ["a_case", "b_case"]
-    grid = texts.pivot(index=index, columns="metric", values="text")
-    grid = grid.reindex(index=texts[index].drop_duplicates().set_index(index).index,
-                        columns=list(dict.fromkeys(cells["metric"])))
+    grid = study_tables.compare_wide(cells.assign(text=cells.apply(_difference_text, axis=1)), "text")
+    row_names = grid.index.nlevels
     grid = grid.reset_index().map(lambda v: v if isinstance(v, str) else _text(v))
     title = f"Study `{study}`: {axis} = {a} -> {axis} = {b}, relative difference (B - A) / |A|"
     notes = [f"A: the case with {axis} = {a}, B: with {axis} = {b}, all other axes equal; negative: B is smaller. "
              "A dash: A is 0 or a value is undefined; a status: that case did not finish ok."]
     return FrameTable(COMPARE, study, profile, title, grid, _plain_records(cells, profile=profile, study=study),
-                      notes, len(index))
+                      notes, row_names)

@@ -154,8 +154,16 @@ def _profile(page: _Page, report) -> None:
 
 def _frame(page: _Page, table: FrameTable, profile: str) -> None:
     page.heading(3, table.title.replace("`", ""), profile, table.kind, table.study)
-    page.add(table.grid.to_html(index=False, escape=True, border=0, classes=f"study {table.kind}")
-             + _notes(table.notes))
+    page.add(_grid_html(table.grid, table.axis_count, f"study {table.kind}") + _notes(table.notes))
+
+
+def _grid_html(grid: pd.DataFrame, axis_count: int, css_class: str) -> str:
+    """A grid of display text through pandas' ``Styler.to_html``: the first ``axis_count`` columns (what
+    names a row) left-aligned, the numbers right-aligned."""
+    styler = grid.style.format(escape="html").hide(axis="index").set_table_attributes(f'class="{css_class}"')
+    if axis_count:
+        styler = styler.set_properties(subset=list(grid.columns[:axis_count]), **{"text-align": "left"})
+    return styler.to_html()
 
 
 # --- figures -------------------------------------------------------------------------------------
@@ -167,11 +175,15 @@ def _stability(page: _Page, figures: FigureSet) -> None:
     page.heading(3, f"Stability overview: {figures.folder}", "stability", figures.folder)
     if figures.stability_rows:
         frame = pd.DataFrame(figures.stability_rows, columns=list(STABILITY_COLUMNS))
-        text = frame.map(lambda v: v if isinstance(v, str) else ("yes" if v is True else "no" if v is False
-                                                                 else fmt(None if pd.isna(v) else v)))
-        page.add(text.to_html(index=False, border=0, classes="stability", escape=True))
+        page.add(_grid_html(frame.map(_stability_text), 1, "stability"))
         page.add(_notes([f"{name}: {meaning}" for name, meaning in VERDICTS.items()]))
     page.add("".join(_figure("stability_overview", uri) for uri in overview))
+
+
+def _stability_text(value) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    return value if isinstance(value, str) else fmt(None if pd.isna(value) else value)
 
 
 def _figure(name: str, uri: str) -> str:
@@ -203,4 +215,5 @@ def html_page(reports, figure_sets: list[FigureSet], source: str = "") -> str:
     head = (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>quadstudy report</title>'
             f"<style>{STYLE}</style></head><body><h1>quadstudy report</h1>")
     intro = f"<p>From <code>{_escape(source)}</code>.</p>" if source else ""
-    return head + intro + _legend() + page.contents_list() + "\n".join(page.parts) + "</body></html>\n"
+    legend = _legend() if any(report.tables for report in reports) else ""
+    return head + intro + legend + page.contents_list() + "\n".join(page.parts) + "</body></html>\n"

@@ -2,6 +2,7 @@
 
     study_table(summary)                                                   # one row per case
     study_table(summary, pivot=("horizon", "mass"), metric="rmse_norm")   # the published grid
+    study_table(summary, compare="controller=pid,mpc")                     # relative differences
     pivot_cells(summary, "horizon", "mass", "rmse_norm")   # one record per cell, every statistic
     compare_cells(summary, "controller", "pid", "mpc")     # one record per case pair and metric
 
@@ -165,14 +166,20 @@ def pivot_cells(summary: pd.DataFrame, rows: str, columns: str, metric: str) -> 
 
 
 def study_table(summary: pd.DataFrame, pivot: Sequence[str] | str | None = None, metric: str | None = None,
-                stat: str = "mean") -> pd.DataFrame:
+                stat: str = "mean", compare: str | None = None) -> pd.DataFrame:
     """The report's table of one study as a DataFrame.
 
     Without ``pivot``: ``case_table`` (one row per case). With ``pivot=(ROWS, COLUMNS)`` (or
     ``"ROWS,COLUMNS"``): ``stat`` (one of ``STATS``) of ``metric`` per cell, indexed by the row axes
     (``cell_axes``), one column per value of ``COLUMNS``, in the study's order. NaN where a cell has no
-    ok case; how many cases it left out is in ``pivot_cells``. Raises ``ReportError`` on a bad name.
+    ok case; how many cases it left out is in ``pivot_cells``. With ``compare="AXIS=A,B"``:
+    ``compare_wide`` (the relative differences, one row per pair of cases). Raises ``ReportError``
+    on a bad name.
     """
+    if compare is not None:
+        if pivot is not None:
+            raise ReportError(["--compare: not with --pivot"])
+        return compare_wide(compare_cells(summary, *parse_compare(compare)))
     if pivot is None:
         if metric is not None:
             raise ReportError(["--metric: only with --pivot ROWS,COLUMNS"])
@@ -290,11 +297,11 @@ def _pair_records(key: dict, case_a: pd.Series, case_b: pd.Series, metrics: list
     return records
 
 
-def compare_table(summary: pd.DataFrame, compare: str) -> pd.DataFrame:
-    """``compare_cells`` of ``"AXIS=A,B"`` as a grid: one row per pair, one column per metric, rel_diff."""
-    cells = compare_cells(summary, *parse_compare(compare))
+def compare_wide(cells: pd.DataFrame, value: str = "rel_diff") -> pd.DataFrame:
+    """``compare_cells`` records as a grid of ``value``: one row per pair (its axes; the two case ids
+    when no axis is left to match), one column per metric, in the study's order."""
     key = list(cells.columns[:cells.columns.get_loc("metric")])
-    index = key or ["a_case"]
-    grid = cells.pivot(index=[*index], columns="metric", values="rel_diff")
+    index = key or ["a_case", "b_case"]
+    grid = cells.pivot(index=index, columns="metric", values=value)
     return grid.reindex(index=cells[index].drop_duplicates().set_index(index).index,
                         columns=list(dict.fromkeys(cells["metric"])))
