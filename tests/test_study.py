@@ -45,10 +45,10 @@ def test_paper_studies_expand(tmp_path):
     assert paper.name == "paper" and len(paper.cases) == 32
     assert {case.study for case in paper.cases} == {"step_response", "chirp_tracking", "path_tracking",
                                                     "disturbance", "horizon_sweep", "stability"}
-    assert all(case.parameters.mass is None for case in paper.cases)
+    assert all(case.parameters.mass == 20.0 for case in paper.cases)  # Table 1, resolved
     match = load_study("studies/paper_match.yaml")
     masses = {(case.controller.kind, case.parameters.mass) for case in match.cases}
-    assert masses == {("pid", None), ("mpc", 2.0)}
+    assert masses == {("pid", 20.0), ("mpc", 2.0)}
     assert [c.id for c in match.cases] == [c.id for c in paper.cases]
 
 

@@ -12,7 +12,6 @@ from quadstudy.analysis import metrics
 from quadstudy.backends.base import NO_QP, STATUSES, USABLE
 from quadstudy.results.trajectory import Trajectory
 from quadstudy.study.case import CaseSpec
-from quadstudy.vehicle.params import QuadParams
 
 #: Columns that measure this machine's speed rather than the case; they differ between two runs.
 TIMING_COLUMNS = ("solve_time_p50_us", "solve_time_p99_us")
@@ -24,7 +23,6 @@ def case_columns(case: CaseSpec) -> dict:
     """What identifies the case: ids, axis labels and the resolved values the report selects on."""
     controller = case.controller
     is_mpc = controller.kind == "mpc"
-    plant_mass = case.parameters.apply(QuadParams()).mass
     return {
         "case_id": case.id,
         "study": case.study,
@@ -37,8 +35,8 @@ def case_columns(case: CaseSpec) -> dict:
         "reference": case.reference.kind,
         "disturbance": case.axes.get("disturbance", "none" if not case.disturbances else "custom"),
         "plant": case.plant,
-        "mass": plant_mass,
-        "model_mass": controller.model_parameters.apply(QuadParams(mass=plant_mass)).mass if is_mpc else plant_mass,
+        "mass": case.vehicle.mass,
+        "model_mass": case.model_vehicle.mass,
         "seed": case.seed,
         "labels": ";".join(f"{axis}={label}" for axis, label in case.axes.items()),
     }

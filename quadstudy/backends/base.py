@@ -14,12 +14,12 @@ previous plan shifted by the controller); a backend that cannot use one ignores 
 
 from __future__ import annotations
 
-from quadstudy.errors import QuadstudyError
-
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
+
+from quadstudy.errors import QuadstudyError
 
 #: Step statuses, shared by every backend so that summaries can count them across backends.
 OPTIMAL = "optimal"  # solved to the requested tolerance

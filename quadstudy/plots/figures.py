@@ -35,7 +35,6 @@ from quadstudy.plots.style import (
 )
 from quadstudy.results.trajectory import FORCE_NAMES, INPUT_NAMES, OUTPUT_NAMES
 from quadstudy.study.case import CaseSpec
-from quadstudy.vehicle.params import QuadParams
 
 OUTPUT_INDEX = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 WIDTH = 7.5
@@ -48,19 +47,15 @@ ROW_HEIGHT = 1.9
 def input_bound(spec: CaseSpec) -> tuple[float | None, str]:
     """The per-rotor input bound |u_i| <= b of a case (N), and where it comes from.
 
-    MPC: its ``input_bound`` (``hover`` = m g / 4 of the controller's model, a number as given, null =
-    unconstrained). PID: m g / 4 of the plant, the bound of eq. 4.17 that the PID does not enforce.
+    The case's resolved bound (``CaseSpec.input_bound``): the MPC's (null = unconstrained); for a PID
+    m g / 4 of the plant, the bound of eq. 4.17 that the PID does not enforce.
     """
-    plant = spec.parameters.apply(QuadParams())
-    controller = spec.controller
-    if controller.kind != "mpc":
-        return plant.hover_thrust_per_rotor, f"m g/4, m = {plant.mass:g} kg, not enforced by the PID"
-    if controller.input_bound is None:
+    bound = spec.input_bound
+    if spec.controller.kind != "mpc":
+        return bound, f"m g/4, m = {spec.vehicle.mass:g} kg, not enforced by the PID"
+    if bound is None:
         return None, "none (input_bound: null)"
-    if controller.input_bound == "hover":
-        model = controller.model_parameters.apply(plant)
-        return model.hover_thrust_per_rotor, f"m g/4, m = {model.mass:g} kg"
-    return float(controller.input_bound), "input_bound of the case"
+    return bound, f"input bound of the case, {bound:g} N"
 
 
 def reference_description(record: CaseRecord) -> str:

@@ -7,14 +7,13 @@ entry whose cases are not in the folder raises ``Missing`` and is skipped with t
 
 from __future__ import annotations
 
-from quadstudy.errors import QuadstudyError
-
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from matplotlib.figure import Figure
 
 from quadstudy.analysis.stability import TERMINAL_ORDER, CaseRecord
+from quadstudy.errors import QuadstudyError
 from quadstudy.plots import figures
 
 SWEEP_T_MAX = 7.0  # figure 10: "the first ~7 seconds"

@@ -8,13 +8,12 @@ says so. Case logs (MCAP, beside the summary) are read only when a table needs t
 
 from __future__ import annotations
 
-from quadstudy.errors import QuadstudyError
-
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
+from quadstudy.errors import QuadstudyError
 from quadstudy.results.layout import SUMMARY_FILE
 from quadstudy.results.mcaplog import CaseLog, read_case_log
 

@@ -22,7 +22,6 @@ from quadstudy.report.collect import ProfileResults, how_to_get
 from quadstudy.results.mcaplog import to_trajectory
 from quadstudy.results.trajectory import Trajectory
 from quadstudy.study.case import CaseSpec
-from quadstudy.vehicle.params import QuadParams
 
 Value = float | int | str | None
 MISSING = "missing"  # Cell.status of a cell whose case is not in the results
@@ -190,9 +189,7 @@ _PHYSICAL = {"m": "mass", "l": "arm_length", "g": "gravity", "K_m": "moment_coef
 
 def case_parameters(case: CaseSpec) -> dict[str, Value]:
     """The Table 1 quantities one case used (plus ``EXTRA_TABLE1_ROWS``), by symbol."""
-    plant = case.parameters.apply(QuadParams())
-    controller = case.controller
-    model = controller.model_parameters.apply(plant) if controller.kind == "mpc" else plant
+    plant, model, controller = case.vehicle, case.model_vehicle, case.controller
     used: dict[str, Value] = {"T_s": case.sample_time, "T": case.duration}
     for symbol, name in _PHYSICAL.items():
         ours, theirs = getattr(plant, name), getattr(model, name)
@@ -202,8 +199,7 @@ def case_parameters(case: CaseSpec) -> dict[str, Value]:
         used["Q"] = f"{controller.q:g} x " + ("C'C" if controller.cost == "output" else "I_12")
         used["R"] = "I_4" if controller.r == 1 else f"{controller.r:g} x I_4"
         used["P"] = controller.terminal
-        bound = controller.input_bound
-        used["u_max"] = model.hover_thrust_per_rotor if bound == "hover" else ("none" if bound is None else bound)
+        used["u_max"] = "none" if case.input_bound is None else case.input_bound
     else:
         used.update({"K_p": controller.kp, "K_i": controller.ki, "K_d": controller.kd})
     used["plant"] = case.plant

@@ -176,7 +176,7 @@ def reference_inputs(case: CaseSpec, states: np.ndarray) -> np.ndarray:
     _, model = case_models(case)
     spec, horizon = case.controller, case.controller.horizon
     stage, terminal, r, _ = weights(spec, model)
-    bound = model.params.hover_thrust_per_rotor if spec.input_bound == "hover" else spec.input_bound
+    bound = case.input_bound
     data = sparse_mpc(model.ad, model.bd, stage, terminal, r, horizon, bound, spec.angle_bounds, ANGLE_INDEX)
     n_u, n_eq, n_in = data.n_u, data.dynamics.shape[0], data.rows.shape[0]
     cones = [clarabel.ZeroConeT(n_eq)] + ([clarabel.NonnegativeConeT(2 * n_in)] if n_in else [])

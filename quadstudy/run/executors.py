@@ -23,8 +23,6 @@ results are consumed (written) as they come.
 
 from __future__ import annotations
 
-from quadstudy.errors import QuadstudyError
-
 import multiprocessing
 import os
 from collections.abc import Callable, Iterator
@@ -32,6 +30,8 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Any
+
+from quadstudy.errors import QuadstudyError
 
 EXECUTORS = ("local", "dask")
 #: Seconds to wait for a Dask scheduler to answer.

@@ -16,20 +16,17 @@ from quadstudy.results.trajectory import STATE_NAMES, Trajectory
 from quadstudy.signals.disturbances import sampled_forces
 from quadstudy.study.case import CaseSpec
 from quadstudy.vehicle.model import N_INPUTS, N_STATES, LinearModel
-from quadstudy.vehicle.params import QuadParams
 from quadstudy.vehicle.plants import PLANTS
 
 NO_RATE = np.zeros(0)  # the controller-state input of a controller without a ContinuousLaw
 
 
 def case_models(case: CaseSpec) -> tuple[LinearModel, LinearModel]:
-    """(plant model, controller model): the MPC may use its own ``model_parameters``."""
-    params = case.parameters.apply(QuadParams())
-    plant_model = LinearModel.at_hover(params, case.sample_time)
-    overrides = getattr(case.controller, "model_parameters", None)
-    if overrides is None or not overrides.model_dump(exclude_none=True):
+    """(plant model, controller model) at hover: the case's resolved vehicle and model vehicle."""
+    plant_model = LinearModel.at_hover(case.vehicle, case.sample_time)
+    if case.model_vehicle == case.vehicle:
         return plant_model, plant_model
-    return plant_model, LinearModel.at_hover(overrides.apply(params), case.sample_time)
+    return plant_model, LinearModel.at_hover(case.model_vehicle, case.sample_time)
 
 
 def measurement_noise(case: CaseSpec, samples: int) -> np.ndarray | None:

@@ -14,13 +14,15 @@ from pydantic import (
     PositiveFloat,
     ValidationInfo,
     field_validator,
+    model_validator,
 )
 
 from quadstudy.controllers import ControllerSpec, MPCSpec
 from quadstudy.results.trajectory import STATE_NAMES
 from quadstudy.signals.disturbances import Disturbance, MeasurementNoise
 from quadstudy.signals.references import Reference, StepReference
-from quadstudy.vehicle.params import ParameterOverrides
+from quadstudy.study.resolution import resolved_fields
+from quadstudy.vehicle.params import ParameterOverrides, QuadParams
 
 StateName = Literal["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot", "p", "q", "r"]
 #: At most this many samples per case (a guard against a typo such as sample_time: 0.00002).
@@ -78,6 +80,34 @@ class CaseSpec(CaseSettings):
     study: str
     profile: str = "custom"
     axes: dict[str, str] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _resolve(self) -> "CaseSpec":
+        """Effective parameters resolved once, here (``resolution``): idempotent, so a definition read
+        back from a log gives the same case."""
+        for name, value in resolved_fields(self.parameters, self.controller).items():
+            object.__setattr__(self, name, value)
+        return self
+
+    @property
+    def vehicle(self) -> QuadParams:
+        """The plant's vehicle (resolved ``parameters``)."""
+        return QuadParams(**self.parameters.model_dump())
+
+    @property
+    def model_vehicle(self) -> QuadParams:
+        """The vehicle the controller models: the MPC's resolved ``model_parameters``, else the plant's."""
+        if self.controller.kind != "mpc":
+            return self.vehicle
+        return QuadParams(**self.controller.model_parameters.model_dump())
+
+    @property
+    def input_bound(self) -> float | None:
+        """|u_i| bound (N): the MPC's resolved bound (None = unconstrained); for a PID, m g / 4 of the
+        plant, the bound of eq. 4.17 that the altitude PID does not enforce."""
+        if self.controller.kind != "mpc":
+            return self.vehicle.hover_thrust_per_rotor
+        return self.controller.input_bound
 
     def definition(self) -> dict:
         """The resolved case as JSON data (what its MCAP log records)."""

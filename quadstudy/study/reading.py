@@ -11,8 +11,6 @@
 
 from __future__ import annotations
 
-from quadstudy.errors import QuadstudyError
-
 import difflib
 import math
 import re
@@ -24,6 +22,7 @@ from typing import Any, Literal, Union, get_args, get_origin
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from quadstudy.errors import QuadstudyError
 from quadstudy.naming import NAME_PATTERN
 
 #: A study file may hold at most this many values (scalars and containers, aliases expanded).

@@ -95,7 +95,9 @@ def force_input_matrix(params: QuadParams) -> np.ndarray:
 
 def zoh(a: np.ndarray, b: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretization (MATLAB ``c2d`` default) via the augmented expm."""
-    from scipy.linalg import expm  # here, not at the top: reading a log or a study needs no scipy.linalg
+    from scipy.linalg import (
+        expm,  # here, not at the top: reading a log or a study needs no scipy.linalg
+    )
 
     n, m = b.shape
     augmented = np.zeros((n + m, n + m))

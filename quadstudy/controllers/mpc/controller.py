@@ -85,7 +85,9 @@ class MPCController(Controller):
         spec, horizon = self.spec, self.spec.horizon
         stage, terminal, r, gain = weights(spec, model)
         prestabilize = spec.condensing != "plain"
-        input_bound = model.params.hover_thrust_per_rotor if spec.input_bound == "hover" else spec.input_bound
+        input_bound = spec.input_bound
+        if input_bound == "hover":
+            raise ValueError("input_bound 'hover' is resolved by the case (study.resolution): build the MPC from a CaseSpec")
         ref_index = np.concatenate([OUTPUT_INDEX, VELOCITY_INDEX]) if spec.velocity_reference else OUTPUT_INDEX
         self.qp = qp = condense(
             model.ad, model.bd, stage, terminal, r, horizon, gain if prestabilize else np.zeros_like(gain),

@@ -1,0 +1,34 @@
+"""Effective parameters, resolved once per case: what the study file leaves to defaults or to rules
+("hover") becomes the number that applies, so that a case (and its log) says which vehicle flew, which
+vehicle the controller modelled and what bound held, and no reader has to re-derive them.
+
+- ``parameters``: the plant's vehicle, Table 1 (``QuadParams``) with the study's overrides applied.
+- MPC ``model_parameters``: the controller's model vehicle, the plant's with the MPC's overrides.
+- MPC ``input_bound``: |u_i| in N; ``hover`` = m g / 4 of the controller's model (SPEC section 2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+from quadstudy.vehicle.params import ParameterOverrides, QuadParams
+
+
+def full_overrides(params: QuadParams) -> ParameterOverrides:
+    """Every parameter of ``params`` as an override (no field left to a default)."""
+    return ParameterOverrides(**asdict(params))
+
+
+def resolve_controller(controller, plant: QuadParams):
+    """The controller spec with its model vehicle and input bound resolved (PIDs have neither)."""
+    if controller.kind != "mpc":
+        return controller
+    model = controller.model_parameters.apply(plant)
+    bound = model.hover_thrust_per_rotor if controller.input_bound == "hover" else controller.input_bound
+    return controller.model_copy(update={"model_parameters": full_overrides(model), "input_bound": bound})
+
+
+def resolved_fields(parameters: ParameterOverrides, controller) -> dict:
+    """The case fields that resolution fills in, from the case's ``parameters`` and ``controller``."""
+    plant = parameters.apply(QuadParams())
+    return {"parameters": full_overrides(plant), "controller": resolve_controller(controller, plant)}

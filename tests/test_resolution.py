@@ -1,0 +1,61 @@
+"""Effective parameters are resolved once, into the case: a log alone says which vehicle flew, which
+vehicle the MPC modelled and which input bound applied (no nulls left to defaults)."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+from mcap.reader import make_reader
+from typer.testing import CliRunner
+
+from quadstudy.cli import app
+from quadstudy.study.case import CaseSpec
+from quadstudy.vehicle.params import QuadParams
+
+STUDY = """
+study: resolved
+base:
+  duration: 1.0
+  parameters: {mass: 2.0}
+  reference: {kind: step}
+matrix:
+  controller:
+    - {kind: mpc, label: mpc, horizon: 3, model_parameters: {mass: 2.5, inertia: 0.2}}
+    - {kind: pid, label: pid}
+"""
+PARAMETERS = {"mass", "arm_length", "gravity", "inertia", "moment_coefficient", "thrust_coefficient"}
+
+
+def logged_definition(path) -> dict:
+    """The ``case`` metadata record of a log, read with the plain mcap reader (no quadstudy code)."""
+    with open(path, "rb") as stream:
+        records = {record.name: record.metadata for record in make_reader(stream).iter_metadata()}
+    return json.loads(records["case"]["definition"])
+
+
+def test_a_log_alone_names_the_vehicle_that_flew_and_the_bound_that_applied(tmp_path):
+    study = tmp_path / "resolved.yaml"
+    study.write_text(textwrap.dedent(STUDY))
+    result = CliRunner().invoke(app, ["run", str(study), "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    mpc = logged_definition(tmp_path / "resolved" / "resolved-mpc.mcap")
+    assert set(mpc["parameters"]) == PARAMETERS and None not in mpc["parameters"].values()
+    assert mpc["parameters"]["mass"] == 2.0 and mpc["parameters"]["inertia"] == QuadParams().inertia
+    model = mpc["controller"]["model_parameters"]
+    assert set(model) == PARAMETERS and None not in model.values()
+    assert (model["mass"], model["inertia"], model["arm_length"]) == (2.5, 0.2, QuadParams().arm_length)
+    assert mpc["controller"]["input_bound"] == 2.5 * 9.81 / 4  # 'hover' of the MPC's model, in N
+    pid = logged_definition(tmp_path / "resolved" / "resolved-pid.mcap")
+    assert pid["parameters"]["mass"] == 2.0 and None not in pid["parameters"].values()
+
+
+def test_resolution_is_idempotent_and_keeps_given_bounds():
+    case = CaseSpec(id="a", study="s", parameters={"gravity": 9.0},
+                    controller={"kind": "mpc", "input_bound": 3.0, "model_parameters": {"mass": 4.0}})
+    assert case.vehicle == QuadParams(gravity=9.0) and case.model_vehicle == QuadParams(mass=4.0, gravity=9.0)
+    assert case.input_bound == 3.0
+    again = CaseSpec(**case.definition())
+    assert again == case and again.content_hash() == case.content_hash()
+    unbounded = CaseSpec(id="b", study="s", controller={"kind": "mpc", "input_bound": None})
+    assert unbounded.input_bound is None
