@@ -2,15 +2,20 @@
 
 Each reference is a pydantic model (pure data, validated from the study file) with two methods:
 ``outputs(t) -> (n, 4)`` and ``velocities(t) -> (n, 3)`` for sample times ``t`` (n,) in seconds.
-The paper's ``k`` in eqs. 6.1-6.4 is time in seconds.
+The paper's ``k`` in eqs. 6.1-6.4 is time in seconds. The paper's references (step, chirp, path3d)
+and hover, a circle and a figure-eight are analytic; waypoints (piecewise linear), a spline (cubic)
+and a file (a CSV of samples, read when the study is loaded) pass through given points.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationInfo, model_validator
+from pydantic.json_schema import SkipJsonSchema
 
 from quadstudy.naming import Label
 from quadstudy.signals.disturbances import at_or_after
@@ -105,40 +110,217 @@ class PathReference(_Reference):
         return np.column_stack([self.x_amplitude * np.cos(t), np.cos(t) - t * np.sin(t), np.full_like(t, self.climb_rate)])
 
 
+class CircleReference(_Reference):
+    """A horizontal circle, climbing: x = c_x + radius cos(rate t), y = c_y + radius sin(rate t),
+    z = c_z + climb_rate t, psi = 0 (m, rad/s; it starts at (c_x + radius, c_y, c_z))."""
+
+    kind: Literal["circle"]
+    radius: PositiveFloat = Field(1.0, description="m")
+    rate: float = Field(0.5, description="angular rate (rad/s); negative: clockwise seen from above")
+    centre: tuple[float, float, float] = Field((0.0, 0.0, 1.0), description="(x, y, z) of the centre at t = 0 (m)")
+    climb_rate: float = Field(0.0, description="dz/dt (m/s)")
+
+    def outputs(self, t):
+        t = np.asarray(t, dtype=float)
+        angle = self.rate * t
+        cx, cy, cz = self.centre
+        return np.column_stack([cx + self.radius * np.cos(angle), cy + self.radius * np.sin(angle),
+                                cz + self.climb_rate * t, np.zeros_like(t)])
+
+    def velocities(self, t):
+        t = np.asarray(t, dtype=float)
+        angle, speed = self.rate * t, self.radius * self.rate
+        return np.column_stack([-speed * np.sin(angle), speed * np.cos(angle), np.full_like(t, self.climb_rate)])
+
+
+class Figure8Reference(_Reference):
+    """A figure-eight: x = a sin(w t), y = b sin(2 w t), z = z0 + c t, psi = 0 (a = ``x_amplitude``,
+    b = ``y_amplitude`` in m, w = ``rate`` in rad/s, z0 = ``height`` in m, c = ``climb_rate`` in m/s).
+    One loop of the eight takes 2 pi / w seconds."""
+
+    kind: Literal["figure8"]
+    x_amplitude: float = Field(2.0, description="a (m)")
+    y_amplitude: float = Field(1.0, description="b (m)")
+    rate: float = Field(0.5, description="w (rad/s)")
+    height: float = Field(1.0, description="z0 (m)")
+    climb_rate: float = Field(0.0, description="c (m/s)")
+
+    def outputs(self, t):
+        t = np.asarray(t, dtype=float)
+        w = self.rate
+        return np.column_stack([self.x_amplitude * np.sin(w * t), self.y_amplitude * np.sin(2 * w * t),
+                                self.height + self.climb_rate * t, np.zeros_like(t)])
+
+    def velocities(self, t):
+        t = np.asarray(t, dtype=float)
+        w = self.rate
+        return np.column_stack([self.x_amplitude * w * np.cos(w * t), 2 * self.y_amplitude * w * np.cos(2 * w * t),
+                                np.full_like(t, self.climb_rate)])
+
+
+Sample = tuple[float, float, float, float, float]  # [t, x, y, z, psi] (s, m, m, m, rad)
+CSV_HEADER = ("t", "x", "y", "z", "psi")
+
+
+def _increasing_times(points: list[Sample], what: str, key: str = "points") -> None:
+    """ValueError naming the first entry (``key[index]``) whose time does not increase."""
+    for index in range(1, len(points)):
+        if points[index][0] <= points[index - 1][0]:
+            raise ValueError(f"{what} times must increase strictly: {key}[{index}] t = {points[index][0]:g} "
+                             f"follows t = {points[index - 1][0]:g}")
+
+
+def _table(points: list[Sample]) -> tuple[np.ndarray, np.ndarray]:
+    """(times (n,), values (n, 4)) of [t, x, y, z, psi] points."""
+    table = np.asarray(points, dtype=float)
+    return table[:, 0], table[:, 1:]
+
+
+def linear_outputs(times: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Straight lines between the points, held before the first and after the last: (n, 4)."""
+    return np.column_stack([np.interp(t, times, values[:, i]) for i in range(values.shape[1])])
+
+
+def linear_velocities(times: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Each segment's slope of x, y, z (0 outside the points): (n, 3)."""
+    vel = np.zeros((len(t), 3))
+    if len(times) < 2:
+        return vel
+    slopes = np.diff(values[:, :3], axis=0) / np.diff(times)[:, None]
+    segment = np.searchsorted(times, t, side="right") - 1
+    inside = (segment >= 0) & (segment < len(slopes))
+    vel[inside] = slopes[segment[inside]]
+    return vel
+
+
+def spline_outputs(times, values, t, boundary: str) -> tuple[np.ndarray, np.ndarray]:
+    """A cubic spline through the points (scipy ``CubicSpline``, ``boundary`` its ``bc_type``),
+    held before the first and after the last: (outputs (n, 4), velocities of x, y, z (n, 3), 0
+    outside the points)."""
+    from scipy.interpolate import CubicSpline
+
+    spline = CubicSpline(times, values, axis=0, bc_type=boundary)
+    t = np.asarray(t, dtype=float)
+    inside = (t >= times[0]) & (t <= times[-1])
+    clipped = np.clip(t, times[0], times[-1])
+    velocities = np.where(inside[:, None], spline(clipped, 1)[:, :3], 0.0)
+    return spline(clipped), velocities
+
+
 class WaypointReference(_Reference):
     """Piecewise-linear through ``points`` = [[t, x, y, z, psi], ...] (t increasing), held after the last."""
 
     kind: Literal["waypoints"]
-    points: list[tuple[float, float, float, float, float]] = Field(min_length=1)
+    points: list[Sample] = Field(min_length=1, description="[t (s), x, y, z (m), psi (rad)] per point, t increasing")
 
     @model_validator(mode="after")
     def _times_increase(self):
-        times = [p[0] for p in self.points]
-        if any(b <= a for a, b in zip(times, times[1:])):
-            raise ValueError("waypoint times must increase strictly")
+        _increasing_times(self.points, "waypoint")
         return self
 
-    def _table(self):
-        table = np.asarray(self.points, dtype=float)
-        return table[:, 0], table[:, 1:]
-
     def outputs(self, t):
-        times, values = self._table()
-        return np.column_stack([np.interp(t, times, values[:, i]) for i in range(4)])
+        return linear_outputs(*_table(self.points), t)
 
     def velocities(self, t):
-        times, values = self._table()
-        if len(times) < 2:
-            return np.zeros((len(t), 3))
-        slopes = np.diff(values[:, :3], axis=0) / np.diff(times)[:, None]
-        segment = np.searchsorted(times, t, side="right") - 1
-        inside = (segment >= 0) & (segment < len(slopes))
-        vel = np.zeros((len(t), 3))
-        vel[inside] = slopes[segment[inside]]
-        return vel
+        return linear_velocities(*_table(self.points), t)
+
+
+class SplineReference(_Reference):
+    """A cubic spline through ``points`` = [[t, x, y, z, psi], ...] (t increasing), velocities its
+    derivative; held before the first point and after the last."""
+
+    kind: Literal["spline"]
+    points: list[Sample] = Field(min_length=2, description="[t (s), x, y, z (m), psi (rad)] per point, t increasing")
+    boundary: Literal["clamped", "natural", "not-a-knot"] = Field(
+        "clamped", description="end conditions: clamped (zero velocity at the first and last point), natural "
+        "(zero acceleration there) or not-a-knot (scipy's CubicSpline bc_type)")
+
+    @model_validator(mode="after")
+    def _times_increase(self):
+        _increasing_times(self.points, "spline point")
+        return self
+
+    def outputs(self, t):
+        return spline_outputs(*_table(self.points), t, self.boundary)[0]
+
+    def velocities(self, t):
+        return spline_outputs(*_table(self.points), t, self.boundary)[1]
+
+
+class FileReference(_Reference):
+    """A trajectory read from a CSV file (header ``t,x,y,z,psi``; s, m, rad), interpolated linearly
+    or by a cubic spline (not-a-knot) and held before the first and after the last sample.
+
+    The samples are read when the study is loaded (``path`` relative to the study file: validation
+    context ``{"directory": ...}``, else the working directory) and kept in ``samples``, so the
+    case definition says exactly what the case tracked and needs no file to run again."""
+
+    kind: Literal["file"]
+    path: str = Field(description="CSV file with the header t,x,y,z,psi, relative to the study file")
+    interpolation: Literal["linear", "cubic"] = Field("linear", description="between samples: straight "
+                                                      "lines, or a cubic spline (not-a-knot)")
+    samples: SkipJsonSchema[list[Sample]] = Field(default_factory=list, description="the file's rows, read on "
+                                                  "loading (not written in study files)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _read_samples(cls, data: Any, info: ValidationInfo) -> Any:
+        if not isinstance(data, dict) or data.get("samples") or not isinstance(data.get("path"), str):
+            return data
+        directory = Path((info.context or {}).get("directory", "."))
+        return {**data, "samples": read_reference_csv(directory / data["path"])}
+
+    @model_validator(mode="after")
+    def _enough_samples(self):
+        _increasing_times(self.samples, f"{self.path} sample", "samples")
+        if self.interpolation == "cubic" and len(self.samples) < 2:
+            raise ValueError(f"{self.path}: cubic interpolation needs at least 2 samples")
+        return self
+
+    def outputs(self, t):
+        if self.interpolation == "cubic":
+            return spline_outputs(*_table(self.samples), t, "not-a-knot")[0]
+        return linear_outputs(*_table(self.samples), t)
+
+    def velocities(self, t):
+        if self.interpolation == "cubic":
+            return spline_outputs(*_table(self.samples), t, "not-a-knot")[1]
+        return linear_velocities(*_table(self.samples), t)
+
+
+def read_reference_csv(path: Path) -> list[list[float]]:
+    """The rows of a reference CSV: header ``t,x,y,z,psi``, then five finite numbers per line with
+    times strictly increasing; blank lines and lines starting with '#' are skipped. ValueError names
+    the file and line of the first problem."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise ValueError(f"cannot read {path}: {getattr(error, 'strerror', None) or error}") from None
+    lines = [(number, line.strip()) for number, line in enumerate(text.splitlines(), 1)
+             if line.strip() and not line.lstrip().startswith("#")]
+    if not lines:
+        raise ValueError(f"{path}: empty; expected the header {','.join(CSV_HEADER)} and one line per sample")
+    number, header = lines[0]
+    if tuple(name.strip() for name in header.split(",")) != CSV_HEADER:
+        raise ValueError(f"{path}:{number}: header {header!r}; expected {','.join(CSV_HEADER)}")
+    rows = []
+    for number, line in lines[1:]:
+        try:
+            row = [float(cell) for cell in line.split(",")]
+        except ValueError:
+            raise ValueError(f"{path}:{number}: {line!r} is not five numbers") from None
+        if len(row) != len(CSV_HEADER) or not all(math.isfinite(value) for value in row):
+            raise ValueError(f"{path}:{number}: {line!r}: expected five finite numbers")
+        if rows and row[0] <= rows[-1][0]:
+            raise ValueError(f"{path}:{number}: t = {row[0]:g} does not increase (previous {rows[-1][0]:g})")
+        rows.append(row)
+    if not rows:
+        raise ValueError(f"{path}: no samples after the header")
+    return rows
 
 
 Reference = Annotated[
-    Union[HoverReference, StepReference, ChirpReference, PathReference, WaypointReference],
+    Union[HoverReference, StepReference, ChirpReference, PathReference, CircleReference, Figure8Reference,
+          WaypointReference, SplineReference, FileReference],
     Field(discriminator="kind"),
 ]

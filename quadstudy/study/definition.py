@@ -29,6 +29,7 @@ import hashlib
 import itertools
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -49,7 +50,7 @@ from quadstudy.signals.disturbances import Disturbance
 from quadstudy.signals.references import Reference
 from quadstudy.study.case import CaseSettings, CaseSpec
 from quadstudy.study.limits import HARD_LIMITS, Limits
-from quadstudy.study.reading import StudyError, format_errors, read_yaml
+from quadstudy.study.reading import StudyError, check_plain_data, format_errors, read_yaml
 from quadstudy.vehicle.params import ParameterOverrides
 
 AXES = ("controller", "reference", "horizon", "disturbance", "backend", "parameters", "plant", "seed")
@@ -157,11 +158,20 @@ class Study:
                 f"condensing 'prestabilized' (the default) is the same QP, exact at any N"]
 
 
-def load_study(path: str | Path, limits: Limits = HARD_LIMITS) -> Study:
-    """Read, validate and expand a study file (and the files it includes). Raises ``StudyError``
-    (``StudyLimitError`` when it expands beyond ``limits``)."""
-    path = Path(path)
-    spec = _read_spec(path)
+#: How messages name a study given as data (``load_study(dict)``); its relative paths (``include``, a
+#: ``file`` reference's ``path``) are relative to the working directory.
+DATA_SOURCE = Path("<dict>")
+
+
+def load_study(source: str | Path | Mapping[str, Any], limits: Limits = HARD_LIMITS) -> Study:
+    """Read, validate and expand a study file (and the files it includes), or a mapping with a study
+    file's keys. Raises ``StudyError`` (``StudyLimitError`` when it expands beyond ``limits``)."""
+    if isinstance(source, Mapping):
+        path = DATA_SOURCE
+        spec = _validate_spec(check_plain_data(path, dict(source)), path)
+    else:
+        path = Path(source)
+        spec = _read_spec(path)
     if spec.include:
         if spec.matrix.model_fields_set or "base" in spec.model_fields_set:
             raise StudyError([f"{path}: include: a study with include cannot also have base or matrix"])
@@ -191,12 +201,16 @@ def _read_spec(path: Path, parent: Path | None = None, key: str = "") -> StudyFi
     """The validated content of one file; ``parent``/``key``: the file and key that include it."""
     if parent is not None and not path.is_file():
         raise StudyError([f"{parent}: {key}: no such study file: {path}"])
-    data = read_yaml(path)
+    return _validate_spec(read_yaml(path), path)
+
+
+def _validate_spec(data: Any, path: Path) -> StudyFile:
+    """The study file's content validated; relative paths in it are relative to ``path``'s folder."""
     if not isinstance(data, dict):
         got = "an empty file" if data is None else f"a {type(data).__name__}"
         raise StudyError([f"{path}: expected a mapping with at least the key 'study', got {got}"])
     try:
-        return StudyFile.model_validate(data)
+        return StudyFile.model_validate(data, context={"directory": path.parent})
     except ValidationError as error:
         raise StudyError(format_errors(path, error, data, StudyFile)) from None
 

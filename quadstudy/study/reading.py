@@ -86,6 +86,12 @@ def read_yaml(path: Path) -> Any:
     if loader.duplicates:
         raise StudyError([f"{path}:{line}: duplicate key {key!r} (first given on line {first})"
                           for line, key, first in sorted(set(loader.duplicates))])
+    return check_plain_data(path, data)
+
+
+def check_plain_data(path: Path, data: Any) -> Any:
+    """``data`` if it holds finite numbers only and is not too large; else ``StudyError`` naming the
+    keys (for a study given as data, as for one read from a file)."""
     problems = _plain_data_problems(data)
     if problems:
         raise StudyError([f"{path}: {problem}" for problem in problems])

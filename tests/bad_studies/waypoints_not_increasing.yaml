@@ -1,4 +1,4 @@
-# expect: FILE: base.reference: waypoint times must increase strictly
+# expect: FILE: base.reference: waypoint times must increase strictly: points[2] t = 3 follows t = 5
 study: waypoints
 base:
   reference:
