@@ -10,6 +10,8 @@ from typing import Literal, Optional
 
 import typer
 
+from quadstudy import __version__
+from quadstudy.backends import REGISTRY
 from quadstudy.errors import EXIT_BAD_INPUT, EXIT_CASE_FAILED, QuadstudyError
 from quadstudy.study.limits import (
     DEFAULT_MAX_CASES,
@@ -20,6 +22,23 @@ from quadstudy.study.limits import (
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's tables.")
+
+
+STUDY_HELP = "Study file (YAML), or a shipped study's name: paper, gusts, ... (quadstudy init copies them)."
+#: Flags show no metavar (typer's default would print <bool> for an option that takes no value).
+FLAG = ""
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"quadstudy {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(version: bool = typer.Option(False, "--version", metavar=FLAG, callback=_print_version,
+                                          is_eager=True, help="Print the version and exit.")) -> None:
+    """Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's tables."""
 
 
 def _fail(lines: list[str], exit_code: int = EXIT_BAD_INPUT) -> None:
@@ -46,11 +65,12 @@ def _count(number: int, noun: str) -> str:
     return f"{number} {noun}" + ("" if number == 1 else "s")
 
 
-def _load(study_file: Path, limits=None):
+def _load(study_file: str, limits=None):
     from quadstudy.study.definition import StudyError, StudyLimitError, load_study
+    from quadstudy.study.shipped import resolve
 
     try:
-        return load_study(study_file, limits or HARD_LIMITS)
+        return load_study(resolve(study_file), limits or HARD_LIMITS)
     except StudyLimitError as error:
         _fail(error.lines if error.hard else [*error.lines, "nothing was run: raise the limit, or run with --yes"])
     except StudyError as error:
@@ -59,22 +79,26 @@ def _load(study_file: Path, limits=None):
 
 @command
 def run(
-    study_file: Path = typer.Argument(..., help="Study definition (YAML)."),
-    backend: Optional[str] = typer.Option(None, "--backend", help="QP backend for every MPC case (proxsuite, cvxpy, daqp)."),
+    study_file: str = typer.Argument(..., help=STUDY_HELP, metavar="STUDY"),
+    backend: Optional[str] = typer.Option(None, "--backend", metavar=f"[{'|'.join(REGISTRY)}]",
+                                          help="QP backend for every MPC case (default: each case's own)."),
     out: Path = typer.Option(Path("results"), "--out", help="Results root; outputs go to OUT/<study>/."),
-    resume: bool = typer.Option(False, "--resume", help="Keep the cases whose logs exist for the same case "
-                                "definition (content hash) and did not fail; run the others."),
+    resume: bool = typer.Option(False, "--resume", metavar=FLAG, help="Keep the cases whose logs exist for "
+                                "the same case definition (content hash) and did not fail; run the others."),
     jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes (local executor)."),
-    executor: str = typer.Option("local", "--executor", help="local (this machine, --jobs processes) or dask."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (--executor dask), "
+    executor: str = typer.Option("local", "--executor", metavar="[local|dask]",
+                                 help="local (this machine, --jobs processes) or dask."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
+                                            help="Dask scheduler address (--executor dask), "
                                             "e.g. tcp://10.0.0.5:8786."),
-    yes: bool = typer.Option(False, "--yes", help="Run a study beyond --max-cases / --max-steps."),
+    yes: bool = typer.Option(False, "--yes", metavar=FLAG,
+                             help="Run a study beyond --max-cases / --max-steps."),
     max_cases: int = typer.Option(DEFAULT_MAX_CASES, "--max-cases", min=1, help="Refuse studies with more cases."),
     max_steps: int = typer.Option(DEFAULT_MAX_STEPS, "--max-steps", min=1,
                                   help="Refuse studies with more simulated steps (samples summed over cases)."),
 ) -> None:
     """Run every case of a study: one MCAP log per case and summary.csv under OUT/<study>/."""
-    from quadstudy.backends import REGISTRY, BackendError, backend_class
+    from quadstudy.backends import BackendError, backend_class
     from quadstudy.run.executors import EXECUTORS
 
     if backend is not None:
@@ -128,7 +152,7 @@ def _run_with_progress(study, out: Path, options):
 
 @command
 def validate(
-    study_file: Path = typer.Argument(..., help="Study definition (YAML)."),
+    study_file: str = typer.Argument(..., help=STUDY_HELP, metavar="STUDY"),
     max_cases: int = typer.Option(DEFAULT_MAX_CASES, "--max-cases", min=1, help="The limit run will apply."),
     max_steps: int = typer.Option(DEFAULT_MAX_STEPS, "--max-steps", min=1, help="The limit run will apply."),
 ) -> None:
@@ -284,6 +308,18 @@ def bench(
     if json_file is not None:
         json_file.write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
         typer.echo(f"wrote {json_file}", err=True)
+
+
+@command
+def init(directory: Path = typer.Argument(..., help="Where to copy the shipped studies (made if needed)."),
+         ) -> None:
+    """Copy the shipped studies (the paper's and studies/examples/) into DIRECTORY, to run or edit them."""
+    from quadstudy.study.shipped import copy_shipped
+
+    written = copy_shipped(directory)
+    studies = sorted(path.stem for path in written if path.suffix == ".yaml")
+    typer.echo(f"{_count(len(written), 'file')} -> {directory} (studies: {', '.join(studies)}); "
+               f"run one with: quadstudy run {directory / 'examples' / 'gusts.yaml'}")
 
 
 def main() -> None:

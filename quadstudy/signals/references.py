@@ -117,7 +117,7 @@ class CircleReference(_Reference):
     kind: Literal["circle"]
     radius: PositiveFloat = Field(1.0, description="m")
     rate: float = Field(0.5, description="angular rate (rad/s); negative: clockwise seen from above")
-    centre: tuple[float, float, float] = Field((0.0, 0.0, 1.0), description="(x, y, z) of the centre at t = 0 (m)")
+    centre: tuple[float, float, float] = Field((0.0, 0.0, 1.0), description="(x, y, z) of the centre (m)")
     climb_rate: float = Field(0.0, description="dz/dt (m/s)")
 
     def outputs(self, t):
@@ -130,7 +130,8 @@ class CircleReference(_Reference):
     def velocities(self, t):
         t = np.asarray(t, dtype=float)
         angle, speed = self.rate * t, self.radius * self.rate
-        return np.column_stack([-speed * np.sin(angle), speed * np.cos(angle), np.full_like(t, self.climb_rate)])
+        climb = np.full_like(t, self.climb_rate)
+        return np.column_stack([-speed * np.sin(angle), speed * np.cos(angle), climb])
 
 
 class Figure8Reference(_Reference):
@@ -154,12 +155,14 @@ class Figure8Reference(_Reference):
     def velocities(self, t):
         t = np.asarray(t, dtype=float)
         w = self.rate
-        return np.column_stack([self.x_amplitude * w * np.cos(w * t), 2 * self.y_amplitude * w * np.cos(2 * w * t),
-                                np.full_like(t, self.climb_rate)])
+        climb = np.full_like(t, self.climb_rate)
+        x_speed, y_speed = self.x_amplitude * w * np.cos(w * t), 2 * self.y_amplitude * w * np.cos(2 * w * t)
+        return np.column_stack([x_speed, y_speed, climb])
 
 
 Sample = tuple[float, float, float, float, float]  # [t, x, y, z, psi] (s, m, m, m, rad)
 CSV_HEADER = ("t", "x", "y", "z", "psi")
+POINTS_HELP = "[t (s), x, y, z (m), psi (rad)] per point, t strictly increasing"
 
 
 def _increasing_times(points: list[Sample], what: str, key: str = "points") -> None:
@@ -211,7 +214,7 @@ class WaypointReference(_Reference):
     """Piecewise-linear through ``points`` = [[t, x, y, z, psi], ...] (t increasing), held after the last."""
 
     kind: Literal["waypoints"]
-    points: list[Sample] = Field(min_length=1, description="[t (s), x, y, z (m), psi (rad)] per point, t increasing")
+    points: list[Sample] = Field(min_length=1, description=POINTS_HELP)
 
     @model_validator(mode="after")
     def _times_increase(self):
@@ -230,7 +233,7 @@ class SplineReference(_Reference):
     derivative; held before the first point and after the last."""
 
     kind: Literal["spline"]
-    points: list[Sample] = Field(min_length=2, description="[t (s), x, y, z (m), psi (rad)] per point, t increasing")
+    points: list[Sample] = Field(min_length=2, description=POINTS_HELP)
     boundary: Literal["clamped", "natural", "not-a-knot"] = Field(
         "clamped", description="end conditions: clamped (zero velocity at the first and last point), natural "
         "(zero acceleration there) or not-a-knot (scipy's CubicSpline bc_type)")
@@ -259,8 +262,8 @@ class FileReference(_Reference):
     path: str = Field(description="CSV file with the header t,x,y,z,psi, relative to the study file")
     interpolation: Literal["linear", "cubic"] = Field("linear", description="between samples: straight "
                                                       "lines, or a cubic spline (not-a-knot)")
-    samples: SkipJsonSchema[list[Sample]] = Field(default_factory=list, description="the file's rows, read on "
-                                                  "loading (not written in study files)")
+    samples: SkipJsonSchema[list[Sample]] = Field(
+        default_factory=list, description="the file's rows, read on loading (not written in study files)")
 
     @model_validator(mode="before")
     @classmethod
