@@ -163,3 +163,15 @@ def test_a_study_of_ones_own_gets_its_table_and_no_paper_tables(results):
     assert "Missing" not in text and "### Study `mine`: every case" in text
     records = parse_csv(render([report], "csv"))
     assert len(records) == 18 * study_table(pd.read_csv(root / "mine" / "summary.csv")).shape[1]
+
+
+def test_the_command_line_offers_exactly_the_reports_formats_and_statistics():
+    from typing import get_args
+
+    from quadstudy import cli
+    from quadstudy.report import FORMATS
+    from quadstudy.report.study_tables import STATS
+
+    assert get_args(cli.ReportFormat) == FORMATS and get_args(cli.Stat) == STATS
+    result = CliRunner().invoke(app, ["report", "--help"], env={"COLUMNS": "200"})
+    assert "markdown|csv|latex|json|html" in result.output and "mean|std|min|max|count" in result.output

@@ -236,7 +236,7 @@ def compare_cells(summary: pd.DataFrame, axis: str, a: str, b: str) -> pd.DataFr
     ``a_case``, ``b_case``, ``a_status``, ``b_status``. Raises ``ReportError`` when nothing pairs."""
     axes = axis_values(summary)
     _check_axes(summary, axes, (axis,), "--compare")
-    labels = summary["labels"].map(lambda text: _label_of(text, axis))
+    labels = summary.get("labels", pd.Series(None, index=summary.index)).map(lambda text: _label_of(text, axis))
     side = pd.Series(np.select([_matches(axes[axis], labels, a), _matches(axes[axis], labels, b)], ["a", "b"], ""),
                      index=summary.index)
     for value, name in ((a, "a"), (b, "b")):
