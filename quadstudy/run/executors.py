@@ -12,7 +12,7 @@ results are consumed (written) as they come.
   solver state or threads are inherited through fork; each worker builds its own solver objects).
   Workers run BLAS on one thread (unless the environment says otherwise): the matrices are small,
   and several processes each spinning a BLAS thread pool on the same cores run slower than one
-  process (docs/performance.md, "Threads").
+  process (docs/measurements.md, "Threads").
   When a worker dies (a segfault in a solver, the OOM killer), the items in flight come back as
   ``WorkerDied`` and the pool is replaced, so the rest of the study goes on.
 - ``dask``: ``distributed.Client(address)``; items are submitted as tasks (``pure=False``), results
@@ -56,7 +56,7 @@ def single_threaded_blas() -> Iterator[None]:
     """The thread pools loaded in this process when the block starts (numpy's and scipy's OpenBLAS;
     OpenMP only if something loaded it already) run on one thread inside it (threadpoolctl), unless
     the environment sets a thread count (then it is the user's choice). Multi-threaded OpenBLAS
-    stalls the small products of an MPC step and speeds up nothing (docs/performance.md, "Threads").
+    stalls the small products of an MPC step and speeds up nothing (docs/measurements.md, "Threads").
     (proxsuite loads libgomp with its first case, after the block starts; its dense solve starts no
     OpenMP threads.)"""
     if any(name in os.environ for name in SINGLE_THREAD_VARIABLES):
