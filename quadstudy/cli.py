@@ -125,11 +125,12 @@ def run(
         if outcome.status != "ok":
             note = "" if outcome.expected else " (unexpected)"
             typer.echo(f"{outcome.case_id}: {outcome.status}{note}: {outcome.message}", err=True)
-    counts = {status: sum(o.status == status for o in outcomes) for status in ("ok", "diverged", "failed")}
+    counts = {status: sum(o.status == status for o in outcomes) for status in ("ok", "diverged", "lost", "failed")}
     unexpected = sum(not o.expected for o in outcomes)
     steps, with_fallback = total_fallback_steps(outcomes)
     reused = sum(o.reused for o in outcomes)
-    typer.echo(f"{_count(len(outcomes), 'case')}: {counts['ok']} ok, {counts['diverged']} diverged, {counts['failed']} failed"
+    typer.echo(f"{_count(len(outcomes), 'case')}: {counts['ok']} ok, {counts['diverged']} diverged, "
+               + (f"{counts['lost']} lost, " if counts["lost"] else "") + f"{counts['failed']} failed"
                f" ({unexpected} unexpected); {steps} QP fallback steps in {with_fallback} cases"
                + (f"; {reused} reused" if resume else "") + f" -> {out / study.name / SUMMARY_FILE}")
     if unexpected:

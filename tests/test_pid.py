@@ -65,8 +65,10 @@ def test_nonlinear_plant_agrees_with_the_linear_one_near_hover(make_case):
 
 def test_nonlinear_plant_differs_from_the_linear_one_on_large_tilts(make_case):
     """A sanity check that the nonlinear plant is really nonlinear: a 3-D path at m = 2 kg tilts the
-    vehicle enough that the two plants part by more than a centimetre."""
-    settings = dict(parameters={"mass": 2.0}, reference={"kind": "path3d"}, duration=6.0, controller={"kind": "mpc"})
+    vehicle enough that the two plants part by more than a centimetre (the hover MPC loses the path on
+    the nonlinear plant at t = 2.4 s: without a tracking limit the run goes on)."""
+    settings = dict(parameters={"mass": 2.0}, reference={"kind": "path3d"}, duration=6.0, controller={"kind": "mpc"},
+                    tracking_limit="never")
     linear, nonlinear = simulate(make_case(**settings)), simulate(make_case(plant="nonlinear", **settings))
     assert nonlinear.status == "ok"
     assert np.max(np.abs(nonlinear.state[:, :3] - linear.state[:, :3])) > 0.01

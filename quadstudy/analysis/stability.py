@@ -38,6 +38,7 @@ TERMINAL_ORDER = ("dare", "stage", "none")
 #: Verdicts, the first that applies wins, with what each means.
 VERDICTS = {
     "diverged": "the run stopped: the state left divergence_limit (status diverged)",
+    "lost": "the run stopped: the position error left tracking_limit (status lost)",
     "growing": f"final position error > {GROWTH_FACTOR:g} x the first half's largest (and > {GROWTH_FLOOR_M:g} m)",
     "not converging": f"fixed-point reference, final error > {CONVERGED_FRACTION:g} x the largest error",
     "decrease holds": "V*(k+1) - V*(k) + l(k) <= tol at every checked step (eq. 5.2)",
@@ -168,8 +169,8 @@ def is_fixed_point(trajectory: Trajectory) -> bool:
 
 def verdict(row: dict, trajectory: Trajectory) -> str:
     """One of ``VERDICTS`` for a stability row (``stability_row``) and its trajectory."""
-    if row["status"] == "diverged":
-        return "diverged"
+    if row["status"] in ("diverged", "lost"):
+        return row["status"]
     error = position_error(trajectory)
     if error.size >= 2:
         first_half = float(error[: (error.size + 1) // 2].max())
@@ -194,7 +195,7 @@ def stability_row(record: CaseRecord) -> dict:
         setup=record.setup,
         reference=record.reference_label,
         fixed_point=is_fixed_point(traj),
-        last_logged_s=float(traj.time[-1]) if traj.status == "diverged" and traj.samples else math.nan,
+        last_logged_s=float(traj.time[-1]) if traj.status in ("diverged", "lost") and traj.samples else math.nan,
         fallback_steps=int(fallback.size),
         first_fallback_s=float(traj.time[fallback[0]]) if fallback.size else math.nan,
         final_error_m=float(error[-1]) if error.size else math.nan,

@@ -50,6 +50,7 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
                else dict.fromkeys(("rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_norm"), np.nan))
     row.update(step_columns(case, trajectory))
     row["max_abs_u"] = float(np.max(np.abs(trajectory.input))) if trajectory.samples else np.nan
+    row.update(reference_columns(case))
     row["constraint_active_steps"] = int(np.sum(trajectory.active_constraints > 0))
     row["qp_steps"] = int(np.sum(trajectory.qp_solved))
     counts = Counter(trajectory.solver_status)
@@ -61,6 +62,16 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
     row.update(metrics.lyapunov_violations(trajectory.cost, trajectory.stage_cost,
                                            LYAPUNOV_RELATIVE_TOLERANCE * max(scale, 1.0)))
     return row
+
+
+def reference_columns(case: CaseSpec) -> dict:
+    """Where the reference asks for more than the vehicle has (``vehicle/flatness.py``): from when (s),
+    which limit, and the peak thrust it needs (in m g); NaN and '' when it never does."""
+    short = case.reference_shortfall()
+    if short is None:
+        return {"reference_short_from_s": np.nan, "reference_short_of": "", "reference_peak_thrust_g": np.nan}
+    return {"reference_short_from_s": short.first_s, "reference_short_of": short.what,
+            "reference_peak_thrust_g": short.peak_g}
 
 
 def step_columns(case: CaseSpec, trajectory: Trajectory) -> dict:

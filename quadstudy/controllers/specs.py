@@ -55,14 +55,24 @@ class MPCSpec(BaseModel):
     fallback: Literal["shift", "hold", "zero", "soft"] = Field("shift", description="input when the QP fails; soft: "
                                                                "the QP with slack-penalised angle bounds (soft.py)")
     model_parameters: ParameterOverrides = Field(default_factory=ParameterOverrides)
+    linearization: Literal["hover", "trajectory"] = Field(
+        "hover", description="hover: the model linearised at hover (the paper's); trajectory: the nonlinear model "
+        "linearised along the previous plan at every step (controllers/mpc/ltv.py)")
 
     @model_validator(mode="after")
     def _sparse_needs_proxsuite(self) -> "MPCSpec":
         if self.formulation == "sparse" and self.backend != "proxsuite":
             raise ValueError(f"formulation 'sparse' needs the proxsuite backend, not {self.backend!r}")
+        if self.formulation == "sparse" and self.linearization == "trajectory":
+            raise ValueError("formulation 'sparse' is for linearization 'hover' only (the trajectory-linearised QP "
+                             "changes every step and is condensed)")
         return self
 
     def build(self) -> Controller:
+        if self.linearization == "trajectory":
+            from quadstudy.controllers.mpc.ltv import TrajectoryMPC
+
+            return TrajectoryMPC(self)
         from quadstudy.controllers.mpc.controller import MPCController
 
         return MPCController(self)

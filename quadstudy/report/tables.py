@@ -384,7 +384,7 @@ def stability_table(results: ProfileResults) -> Table:
 
 
 def diverged_table(results: ProfileResults) -> Table:
-    """How many ``stability`` cases diverged, per terminal weight and horizon."""
+    """How many ``stability`` cases diverged (or were lost), per terminal weight and horizon."""
     cases = _stability_cases(results)
     terminals = list(dict.fromkeys(cases["terminal"].astype(str)))
     horizons = sorted({int(h) for h in cases["horizon"].dropna()})
@@ -393,17 +393,20 @@ def diverged_table(results: ProfileResults) -> Table:
     sizes = {len(group) for group in groups.values()}
     cells = []
     for (terminal, horizon), group in groups.items():
-        diverged = group[group["status"] == "diverged"]
+        diverged = group[group["status"].isin(STOPPED)]
         cells.append(Cell("diverged", terminal, str(horizon), int(len(diverged)), None, results.profile, "stability",
                           ";".join(diverged["case_id"]), note="" if len(sizes) == 1 else f"of {len(group)} cases"))
     columns = [str(horizon) for horizon in horizons]
     references = ", ".join(dict.fromkeys(cases["reference"].astype(str)))
     table = Table("diverged", "Diverged stability cases per terminal weight and horizon", terminals, columns,
                   cells, titles={column: f"N = {column}" for column in columns},
-                  notes=[f"Each cell: diverged cases out of {sizes.pop()} (references {references})."
+                  notes=[f"Each cell: diverged or lost cases out of {sizes.pop()} (references {references})."
                          if len(sizes) == 1 else ""])
     return _finish(table, results, "stability")
 
+
+#: Case statuses of a run that stopped early: the state left divergence_limit, or the position tracking_limit.
+STOPPED = ("diverged", "lost")
 
 TABLE_BUILDERS = (table1, table2, table3, table4, disturbance_table, stability_table, diverged_table)
 

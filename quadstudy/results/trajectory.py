@@ -16,8 +16,9 @@ INPUT_NAMES = ("F1", "F2", "F3", "F4")
 FORCE_NAMES = ("fx", "fy", "fz")
 
 #: Case statuses. ``ok``: every sample simulated; ``diverged``: the state became non-finite or left
-#: the divergence limit (the trajectory stops at the last good sample); ``failed``: the case raised.
-CASE_STATUSES = ("ok", "diverged", "failed")
+#: the divergence limit (the trajectory stops at the last good sample); ``lost``: the position error
+#: left the case's tracking limit (stops alike); ``failed``: the case raised.
+CASE_STATUSES = ("ok", "diverged", "lost", "failed")
 
 
 @dataclass

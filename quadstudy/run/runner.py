@@ -38,7 +38,7 @@ from quadstudy.study.definition import Study
 #: The MCAP metadata record that lets ``resume`` reuse a log: case_hash, summary_row (JSON).
 RUN_RECORD = "quadstudy.run"
 #: Case statuses a resumed run reuses (a failed case is run again).
-REUSABLE = ("ok", "diverged")
+REUSABLE = ("ok", "diverged", "lost")
 
 
 @dataclass(frozen=True)
@@ -126,7 +126,7 @@ def _result(case: CaseSpec, trajectory: Trajectory) -> CaseResult:
 
 
 def _outcome(case: CaseSpec, status: str, message: str, row: dict, reused: bool = False) -> CaseOutcome:
-    expected = status == "ok" or (status == "diverged" and case.may_diverge)
+    expected = status == "ok" or (status in ("diverged", "lost") and case.may_diverge)
     return CaseOutcome(case.id, status, message, row, expected, reused)
 
 

@@ -2,7 +2,8 @@
 
 At every sample k = 0..K-1 the controller sees the (possibly noisy) state x_k and returns the input
 held over [t_k, t_k+1); the plant applies any impulse at t_k and advances. A state that turns
-non-finite or exceeds the case's divergence limit stops the case with status ``diverged``.
+non-finite or exceeds the case's divergence limit stops the case with status ``diverged``; a position
+error beyond the case's tracking limit (the state itself still within bounds) stops it as ``lost``.
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     augmented = np.concatenate([x0, controller.initial_controller_state()])
     measured = None if noise is None else np.zeros((samples, N_STATES))
     reached, status, message = samples, "ok", ""
+    reference_positions = case.reference.outputs(times)[:, :3]
     for k in range(samples):
         x = augmented[:N_STATES]
         states[k] = x
@@ -77,6 +79,11 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
             reached, status = k + 1, "diverged"
             message = f"diverged at t = {times[k + 1]:.3f} s: {bad}"
             break
+        error = _lost(augmented[:3], reference_positions[k + 1], case.position_limit)
+        if error:
+            reached, status = k + 1, "lost"
+            message = f"lost at t = {times[k + 1]:.3f} s: {error}"
+            break
     controller.finish()
     trajectory = _trajectory(times, states, inputs, forces, measured, log, solve_time, case, reached, status, message)
     trajectory.solver_settings = controller.solver_settings
@@ -91,6 +98,14 @@ def _divergence(x: np.ndarray, limit: float) -> str:
     if abs(x[worst]) > limit:
         return f"|{STATE_NAMES[worst]}| = {abs(x[worst]):.3g} > divergence_limit {limit:g}"
     return ""
+
+
+def _lost(position: np.ndarray, reference: np.ndarray, limit: float | None) -> str:
+    """Why a position (3,) m counts as lost from its reference (3,), or '' if it does not."""
+    error = float(np.linalg.norm(position - reference))
+    if limit is None or error <= limit:
+        return ""
+    return f"position error {error:.3g} m > tracking_limit {limit:g} m"
 
 
 def _trajectory(times, states, inputs, forces, measured, log, solve_time, case, reached, status, message):

@@ -36,6 +36,11 @@ class _Reference(BaseModel):
     def velocities(self, t: np.ndarray) -> np.ndarray:
         return np.zeros((len(t), 3))
 
+    def accelerations(self, t: np.ndarray) -> np.ndarray:
+        """(n, 3) analytic accelerations (m/s^2); 0 where the reference is piecewise constant or
+        linear (the impulses of its jumps and corners are left out: see ``flatness.py``)."""
+        return np.zeros((len(t), 3))
+
     def states(self, t: np.ndarray, with_velocity: bool = False) -> np.ndarray:
         """Reference state x_ref(t) (n, 12) of SPEC section 2: outputs placed, the rest 0
         (velocities analytic when ``with_velocity``)."""
@@ -93,6 +98,12 @@ class ChirpReference(_Reference):
             vel[:, AXES[self.axis]] = self.amplitude * 2 * self.rate * t * np.cos(self.rate * np.square(t))
         return vel
 
+    def accelerations(self, t):
+        acc, phase = np.zeros((len(t), 3)), self.rate * np.square(t)
+        if self.axis != "psi":
+            acc[:, AXES[self.axis]] = self.amplitude * 2 * self.rate * (np.cos(phase) - 2 * phase * np.sin(phase))
+        return acc
+
 
 class PathReference(_Reference):
     """The 3-D path of eqs. 6.2-6.4: x = a sin t, y = t cos t, z = c t (a = 5, c = 1), psi = 0."""
@@ -108,6 +119,10 @@ class PathReference(_Reference):
     def velocities(self, t):
         t = np.asarray(t, dtype=float)
         return np.column_stack([self.x_amplitude * np.cos(t), np.cos(t) - t * np.sin(t), np.full_like(t, self.climb_rate)])
+
+    def accelerations(self, t):
+        t = np.asarray(t, dtype=float)
+        return np.column_stack([-self.x_amplitude * np.sin(t), -2 * np.sin(t) - t * np.cos(t), np.zeros_like(t)])
 
 
 class CircleReference(_Reference):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from typing import Literal
+from typing import Literal, Union
 
 from pydantic import (
     BaseModel,
@@ -22,6 +22,7 @@ from quadstudy.results.trajectory import STATE_NAMES
 from quadstudy.signals.disturbances import Disturbance, MeasurementNoise
 from quadstudy.signals.references import Reference, StepReference
 from quadstudy.study.resolution import resolved_fields
+from quadstudy.vehicle.flatness import Shortfall, demand, fine_grid, shortfall
 from quadstudy.vehicle.params import ParameterOverrides, QuadParams
 
 StateName = Literal["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot", "p", "q", "r"]
@@ -29,6 +30,11 @@ StateName = Literal["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot"
 MAX_SAMPLES = 1_000_000
 #: duration / sample_time may differ from a whole number by this much (decimal steps such as 0.2).
 GRID_TOLERANCE = 1e-9
+#: ``tracking_limit: plant`` (the default) on a plant other than the linear one (m). On the linear
+#: plant (the MPC's own model: the paper's setting) the default is no limit: two of the paper_match
+#: stability cases track the path with errors of 5.1 and 10.8 m and end ``ok`` (the golden tables),
+#: a limit of a few metres would call them lost (docs/nonlinear.md).
+NONLINEAR_TRACKING_LIMIT = 5.0
 
 
 class CaseSettings(BaseModel):
@@ -47,7 +53,10 @@ class CaseSettings(BaseModel):
     noise: MeasurementNoise | None = None
     seed: NonNegativeInt = 0
     divergence_limit: PositiveFloat = Field(1e4, description="a state entry beyond this magnitude = diverged")
-    may_diverge: bool = Field(False, description="a diverged case is a finding of the study, not a failure")
+    tracking_limit: Union[PositiveFloat, Literal["plant", "never"]] = Field(
+        "plant", description="a position error |p - p_ref| beyond this (m) = lost; 'plant': "
+        f"{NONLINEAR_TRACKING_LIMIT:g} m on a nonlinear plant, never on the linear one; 'never'")
+    may_diverge: bool = Field(False, description="a diverged or lost case is a finding of the study, not a failure")
 
     @field_validator("sample_time")
     @classmethod
@@ -71,6 +80,13 @@ class CaseSettings(BaseModel):
 
     def initial_vector(self) -> list[float]:
         return [self.initial_state.get(name, 0.0) for name in STATE_NAMES]
+
+    @property
+    def position_limit(self) -> float | None:
+        """The resolved ``tracking_limit`` (m), None for no limit."""
+        if self.tracking_limit == "never" or (self.tracking_limit == "plant" and self.plant == "linear"):
+            return None
+        return NONLINEAR_TRACKING_LIMIT if self.tracking_limit == "plant" else self.tracking_limit
 
 
 class CaseSpec(CaseSettings):
@@ -108,6 +124,16 @@ class CaseSpec(CaseSettings):
         if self.controller.kind != "mpc":
             return self.vehicle.hover_thrust_per_rotor
         return self.controller.input_bound
+
+    def reference_shortfall(self) -> Shortfall | None:
+        """Where the reference asks for more than the vehicle has (``vehicle/flatness.py``): the
+        plant's vehicle, ``input_bound`` and the MPC's angle bounds (none for another controller);
+        None when it never does."""
+        vehicle, reference = self.vehicle, self.reference
+        angles = self.controller.angle_bounds if self.controller.kind == "mpc" else None
+        time = fine_grid(self.duration, self.sample_time)
+        need = demand(time, reference.accelerations(time), reference.outputs(time)[:, 3], vehicle.mass, vehicle.gravity)
+        return shortfall(need, vehicle.mass, vehicle.gravity, self.input_bound, angles)
 
     def definition(self) -> dict:
         """The resolved case as JSON data (what its MCAP log records)."""

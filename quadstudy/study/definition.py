@@ -146,7 +146,19 @@ class Study:
 
     def advisories(self) -> list[str]:
         """What a valid study may not want (printed as notes by ``validate`` and ``run``): the plain
-        condensing beyond ``PLAIN_CONDENSING_HORIZON``."""
+        condensing beyond ``PLAIN_CONDENSING_HORIZON``, references that ask for more than the vehicle
+        has (``CaseSettings.reference_shortfall``)."""
+        return self._plain_condensing_notes() + self._shortfall_notes()
+
+    def _shortfall_notes(self) -> list[str]:
+        """One note per distinct shortfall: how many cases, the first, what the reference asks."""
+        groups: dict[str, list[CaseSpec]] = {}
+        for case in self.cases:
+            if (short := case.reference_shortfall()) is not None:
+                groups.setdefault(f"the reference {case.reference.kind} {short.describe()}", []).append(case)
+        return [f"{self.source}: {len(cases)} case(s) (first: {cases[0].id}): {text}" for text, cases in groups.items()]
+
+    def _plain_condensing_notes(self) -> list[str]:
         plain = [case for case in self.cases if case.controller.kind == "mpc"
                  and case.controller.condensing == "plain" and case.controller.horizon > PLAIN_CONDENSING_HORIZON]
         if not plain:

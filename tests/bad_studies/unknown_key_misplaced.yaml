@@ -1,4 +1,4 @@
-# expect: FILE: base.horizon: unknown key ('horizon' is a key of matrix, base.controller (kind 'mpc')); valid here: controller, disturbances, divergence_limit, duration, initial_state, may_diverge, noise, parameters, plant, reference, sample_time, seed
+# expect: FILE: base.horizon: unknown key ('horizon' is a key of matrix, base.controller (kind 'mpc')); valid here: controller, disturbances, divergence_limit, duration, initial_state, may_diverge, noise, parameters, plant, reference, sample_time, seed, tracking_limit
 study: misplaced
 base:
   horizon: 5
