@@ -66,10 +66,10 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
 
 def reference_columns(case: CaseSpec) -> dict:
     """Where the reference asks for more than the vehicle has (``vehicle/flatness.py``): from when (s),
-    which limit, and the peak thrust it needs (in m g); NaN and '' when it never does."""
+    which limit, and the peak thrust it needs (in m g); NaN, 'none' and NaN when it never does."""
     short = case.reference_shortfall()
     if short is None:
-        return {"reference_short_from_s": np.nan, "reference_short_of": "", "reference_peak_thrust_g": np.nan}
+        return {"reference_short_from_s": np.nan, "reference_short_of": "none", "reference_peak_thrust_g": np.nan}
     return {"reference_short_from_s": short.first_s, "reference_short_of": short.what,
             "reference_peak_thrust_g": short.peak_g}
 
