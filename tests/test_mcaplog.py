@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import replace
 from pathlib import Path
@@ -12,12 +13,14 @@ import pytest
 from mcap.reader import make_reader
 
 from quadstudy.results import mcaplog
+from quadstudy.results.jsonrows import json_rows
 from quadstudy.results.mcaplog import (
     TOPIC_SCHEMAS,
     read_case_log,
     to_trajectory,
     write_case_log,
 )
+from quadstudy.results.scene import SCENE_TOPICS
 from quadstudy.results.trajectory import STATE_NAMES, Trajectory
 
 TOPICS = ("/state", "/reference", "/input", "/solver", "/disturbance")
@@ -52,11 +55,13 @@ def make_trajectory(samples: int = 101, measurement: bool = True, seed: int = 0)
     )
 
 
-def raw_messages(path: Path) -> list[tuple[str, object, object]]:
-    """(topic, schema, message) in file order, read with the mcap package directly."""
+def raw_messages(path: Path, scene_topics: bool = False) -> list[tuple[str, object, object]]:
+    """(topic, schema, message) in file order, read with the mcap package directly; the Foxglove
+    scene's topics (tests/test_scene.py) only when ``scene_topics``."""
     with open(path, "rb") as stream:
         reader = make_reader(stream)
-        return [(c.topic, s, m) for s, c, m in reader.iter_messages(log_time_order=False)]
+        return [(c.topic, s, m) for s, c, m in reader.iter_messages(log_time_order=False)
+                if scene_topics or c.topic not in SCENE_TOPICS]
 
 
 def reject_constant(name: str):
@@ -197,7 +202,7 @@ def test_message_times_order_and_channels(log_path: Path):
         header = reader.get_header()
     assert header.library.startswith("quadstudy/")
     assert {c.message_encoding for c in summary.channels.values()} == {"json"}
-    assert summary.statistics.message_count == 606
+    assert summary.statistics.message_count == 606 + 3 * 101 + 1  # and the scene: 3 topics per sample, paths once
     assert summary.statistics.message_end_time == 20_000_000_000
     assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
     assert len(summary.metadata_indexes) == 2
@@ -209,7 +214,7 @@ def test_measurement_topic_only_when_present(tmp_path: Path):
     log = read_case_log(path)
     assert set(log.topics) == set(TOPICS)
     assert to_trajectory(log).measurement is None
-    assert {t for t, _, _ in raw_messages(path)} == set(TOPICS)
+    assert {t for t, _, _ in raw_messages(path, scene_topics=True)} == set(TOPICS) | set(SCENE_TOPICS)
 
 
 def test_empty_failed_case_round_trips(tmp_path: Path):
@@ -293,8 +298,11 @@ def test_definition_and_versions_are_checked(tmp_path: Path):
     assert read_case_log(tmp_path / "d.mcap").definition == expected
 
 
-def test_row_template_matches_json():
+def test_row_template_writes_json_that_reads_back_every_float_exactly():
     names = ("a", "b", "c", "d", "e", "f")
-    row = [1e-5, 1e300, -0.0, 5e-324, 0.1 + 0.2, 3.0]
-    expected = json.dumps(dict(zip(names, row)), separators=(",", ":")).encode()
-    assert mcaplog._encode_rows(names, [row]) == [expected]
+    rows = np.array([[1e-5, 1e300, -0.0, 5e-324, 0.1 + 0.2, 3.0], [-1.5e-300, 2.0**53 + 2, 1 / 3, -7.0, 1e16, 0.0]])
+    messages = json_rows(mcaplog._row_template(names), rows)
+    for message, row in zip(messages, rows.tolist()):
+        back = json.loads(message, parse_constant=reject_constant)
+        assert list(back) == list(names) and list(back.values()) == row
+        assert [math.copysign(1.0, v) for v in back.values()] == [math.copysign(1.0, v) for v in row]

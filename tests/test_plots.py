@@ -27,6 +27,7 @@ from quadstudy.results.mcaplog import (  # noqa: E402
     read_case_log,
     write_case_log,
 )
+from quadstudy.results.scene import BODY, SCENE_TOPICS  # noqa: E402
 from quadstudy.run.runner import failed_trajectory  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -290,7 +291,15 @@ def test_foxglove_layout_is_shipped_and_every_path_is_a_logged_field():
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
     assert sorted(leaves(layout["layout"])) == sorted(panels)
+    scene_panels = {panel: config for panel, config in layout["configById"].items() if panel.startswith("3D!")}
+    assert list(scene_panels) == ["3D!scene"]
+    for config in scene_panels.values():  # follows the body frame, shows both paths and the airframe
+        assert (config["followTf"], config["followMode"]) == (BODY, "follow-position")
+        assert set(config["topics"]) <= set(SCENE_TOPICS)
+        assert config["topics"]["/scene/paths"]["visible"] and config["topics"]["/scene/airframe"]["visible"]
     for panel, config in layout["configById"].items():
+        if panel in scene_panels:
+            continue
         topics = [path["value"] for path in config.get("paths", [])] or [config["topicPath"]]
         for value in topics:
             topic, _, field = value.partition(".")

@@ -8,13 +8,16 @@ Layout of one file:
   ``/solver`` (status, iterations, solve_time_us, cost = V* or null, qp_solved, active_constraints,
   stage_cost or null), ``/disturbance`` (``FORCE_NAMES``, N), and ``/measurement``
   (``STATE_NAMES``) only when the case has a measurement.
+- Foxglove's 3-D scene on its own topics in Foxglove's well-known schemas (``scene.SCENE_TOPICS``:
+  ``/tf``, ``/body/pose``, ``/scene/airframe`` per sample, ``/scene/paths`` once; frames in
+  ``scene``'s docstring), their schemas the official jsonschemas. ``read_case_log`` skips them.
 - One message per topic per sample, in time order, per sample the topics in ``TOPIC_ORDER``;
   ``log_time = publish_time = int(round(t_k * 1e9))`` (simulation time in ns), ``sequence = k``.
 - Metadata ``case``: ``id``, ``status``, ``message`` and ``definition`` (the resolved case as JSON
   text), plus ``solver`` (the QP backend's effective settings as JSON text) when the case used one;
   metadata ``versions``: package name -> version string.
-- zstd-compressed chunks; summary, statistics and chunk/message/metadata indexes (``mcap`` Writer
-  defaults) plus the data-section CRC.
+- zstd-compressed chunks; summary, statistics and chunk/message/metadata indexes (the ``mcap``
+  Writer's defaults, written in one pass by ``mcapfile.mcap_bytes``) plus the data-section CRC.
 
 The JSON never holds NaN or Infinity: a non-finite V* or stage cost is written as null (read back as
 NaN); a non-finite value anywhere else raises ValueError before anything is written. Files are
@@ -24,7 +27,6 @@ written atomically (``atomic.write_atomic``: temporary file in the same director
 from __future__ import annotations
 
 import functools
-import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -32,11 +34,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import orjson
 from mcap.reader import make_reader
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap.writer import LIBRARY_IDENTIFIER
 
 from quadstudy import __version__
+from quadstudy.results import scene
 from quadstudy.results.atomic import write_atomic
+from quadstudy.results.jsonrows import json_rows
+from quadstudy.results.mcapfile import ChannelMessages, mcap_bytes
 from quadstudy.results.trajectory import (
     CASE_STATUSES,
     FORCE_NAMES,
@@ -45,10 +51,12 @@ from quadstudy.results.trajectory import (
     STATE_NAMES,
     Trajectory,
 )
+from quadstudy.vehicle.params import QuadParams
 
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 TOPIC_ORDER = ("/state", "/reference", "/input", "/solver", "/disturbance", "/measurement")
 TIME_FIELD = "log_time_ns"  # the extra array read_case_log adds to every topic
+TABLE_1 = QuadParams()  # the default vehicle of the 3-D airframe
 
 _NUMBER = {"type": "number"}
 _NULLABLE = {"type": ["number", "null"]}
@@ -111,8 +119,6 @@ TOPIC_SCHEMAS: dict[str, dict] = {
     ),
 }
 
-# One encoder built once: json.dumps with non-default arguments builds a new encoder per call.
-_encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False, ensure_ascii=False).encode
 
 
 @dataclass
@@ -143,18 +149,21 @@ def write_case_log(
     *,
     case_id: str | None = None,
     extra_metadata: dict[str, dict[str, str]] | None = None,
+    vehicle: QuadParams = TABLE_1,
 ) -> None:
     """Write one case's MCAP log at ``path``, atomically (see the module docstring for the layout).
 
     definition: the full resolved case definition (JSON-serialisable; numpy scalars and arrays are
     converted). case_id: the ``id`` metadata; default ``definition["id"]``.
     versions: package name -> version string. extra_metadata: further metadata records (name ->
-    str -> str), written after ``case`` and ``versions``.
+    str -> str), written after ``case`` and ``versions``. vehicle: the plant's parameters, for the
+    3-D airframe (arm length, hover thrust m g / 4); default Table 1.
     Raises ValueError (nothing written, an existing ``path`` untouched) on non-finite data,
     inconsistent shapes, an unknown status, a missing case id or a definition that is not JSON
     (TypeError for a non-string version). Any failure while writing removes the temporary file.
     """
-    data = encode_case_log(trajectory, definition, versions, case_id=case_id, extra_metadata=extra_metadata)
+    data = encode_case_log(trajectory, definition, versions, case_id=case_id, extra_metadata=extra_metadata,
+                           vehicle=vehicle)
     write_atomic(path, data)
 
 
@@ -165,6 +174,7 @@ def encode_case_log(
     *,
     case_id: str | None = None,
     extra_metadata: dict[str, dict[str, str]] | None = None,
+    vehicle: QuadParams = TABLE_1,
 ) -> bytes:
     """The bytes of the MCAP log ``write_case_log`` writes (same arguments, same errors), for a
     process that computes a case while another one writes the file."""
@@ -174,43 +184,49 @@ def encode_case_log(
         if name in records:
             raise ValueError(f"metadata record {name!r} is written by write_case_log itself")
         records[name] = _versions_metadata(record)
-    stream = io.BytesIO()
-    _write_mcap(stream, t_ns, payloads, records)
-    return stream.getvalue()
+    sequence = list(range(len(t_ns)))
+    channels = [_channel(topic, TOPIC_SCHEMAS[topic]["title"], _schema_data(topic), t_ns, sequence, messages)
+                for topic, messages in payloads]
+    channels += _scene_channels(trajectory, t_ns, sequence, vehicle)
+    return mcap_bytes(channels, records, library=f"quadstudy/{__version__} {LIBRARY_IDENTIFIER}")
 
 
-def _write_mcap(stream, t_ns, payloads, records: dict[str, dict[str, str]]) -> None:
-    writer = Writer(stream, compression=CompressionType.ZSTD, enable_data_crcs=True)
-    writer.start(profile="", library=f"quadstudy/{__version__} {LIBRARY_IDENTIFIER}")
-    channels = []
-    for topic, messages in payloads:
-        schema = TOPIC_SCHEMAS[topic]
-        schema_id = writer.register_schema(
-            name=schema["title"], encoding="jsonschema", data=_encode(schema).encode()
-        )
-        channel_id = writer.register_channel(
-            topic=topic, message_encoding="json", schema_id=schema_id
-        )
-        channels.append((channel_id, messages))
-    add_message = writer.add_message
-    for k, t in enumerate(t_ns):
-        for channel_id, messages in channels:
-            add_message(channel_id, t, messages[k], t, k)
-    for name, record in records.items():
-        writer.add_metadata(name, record)
-    writer.finish()
+def _channel(topic: str, title: str, schema: bytes, t_ns: list[int], sequence: list[int],
+             messages: list[bytes]) -> ChannelMessages:
+    return ChannelMessages(topic, title, "jsonschema", schema, "json", t_ns, sequence, messages)
+
+
+@functools.cache
+def _schema_data(topic: str) -> bytes:
+    return json.dumps(TOPIC_SCHEMAS[topic], separators=(",", ":"), ensure_ascii=False).encode()
+
+
+def _scene_channels(traj: Trajectory, t_ns: list[int], sequence: list[int], vehicle: QuadParams) -> list:
+    """The Foxglove 3-D topics (``scene.SCENE_TOPICS``) of a trajectory already checked finite."""
+    state, outputs = np.asarray(traj.state, dtype=float), np.asarray(traj.reference, dtype=float)
+    first = t_ns[:1]
+    paths = [scene.paths_message(t_ns[0], outputs[:, :3], state[:, :3])] if t_ns else []
+    messages = {
+        "/tf": (t_ns, sequence, scene.transform_messages(t_ns, state)),
+        "/body/pose": (t_ns, sequence, scene.pose_messages(t_ns, state)),
+        "/scene/paths": (first, [0] * len(first), paths),
+        "/scene/airframe": (t_ns, sequence, scene.airframe_messages(
+            t_ns, traj.input, vehicle.arm_length, vehicle.hover_thrust_per_rotor)),
+    }
+    return [_channel(topic, title, scene.schema_text(title).encode(), *messages[topic])
+            for topic, title in scene.SCENE_TOPICS.items()]
 
 
 def _encode_trajectory(traj: Trajectory) -> tuple[list[int], list[tuple[str, list[bytes]]]]:
     """Validate the trajectory and encode every message: (log times in ns, [(topic, payloads)])."""
     time = _finite("time", traj.time, (None,))
     samples = len(time)
-    if any(b < a for a, b in zip(time, time[1:])) or (samples and time[0] < 0):
+    if np.any(time[1:] < time[:-1]) or (samples and time[0] < 0):
         raise ValueError("trajectory.time must be non-negative and non-decreasing")
-    t_ns = [int(round(t * 1e9)) for t in time]
+    t_ns = [round(t * 1e9) for t in time.tolist()]
 
     def rows(topic, names, value):
-        return topic, _encode_rows(names, _finite(topic[1:], value, (samples, len(names))))
+        return topic, json_rows(_row_template(names), _finite(topic[1:], value, (samples, len(names))))
 
     payloads = [
         rows("/state", STATE_NAMES, traj.state),
@@ -224,23 +240,13 @@ def _encode_trajectory(traj: Trajectory) -> tuple[list[int], list[tuple[str, lis
     return t_ns, payloads
 
 
-def _encode_rows(names: tuple[str, ...], rows: list[list[float]]) -> list[bytes]:
-    """JSON objects of finite Python floats, via a prebuilt %-template.
-
-    Same bytes as ``_encode(dict(zip(names, row)))`` (json writes floats with ``float.__repr__``),
-    about a third faster; valid because ``rows`` come from ``float64.tolist()`` checked finite
-    and the names are plain identifiers.
-    """
-    template = _row_template(names)
-    return [(template % tuple(row)).encode() for row in rows]
-
-
 @functools.cache
-def _row_template(names: tuple[str, ...]) -> str:
-    """'{"x":%r,"y":%r,...}' for plain identifier names (no JSON escaping needed)."""
+def _row_template(names: tuple[str, ...]) -> bytes:
+    """b'{"x":%s,"y":%s,...}' for plain identifier names (no JSON escaping needed), filled by
+    ``jsonrows.json_rows``."""
     if not all(name.isidentifier() and name.isascii() for name in names):
         raise ValueError(f"field names must be ASCII identifiers: {names}")
-    return "{" + ",".join(f'"{name}":%r' for name in names) + "}"
+    return ("{" + ",".join(f'"{name}":%s' for name in names) + "}").encode()
 
 
 def _encode_solver(traj: Trajectory, samples: int) -> list[bytes]:
@@ -250,14 +256,14 @@ def _encode_solver(traj: Trajectory, samples: int) -> list[bytes]:
     columns = zip(
         status,
         _counts("solver_iterations", traj.solver_iterations, samples),
-        _finite("solve_time_us", traj.solve_time_us, (samples,)),
+        _finite("solve_time_us", traj.solve_time_us, (samples,)).tolist(),
         _nullable("cost", traj.cost, samples),
         _booleans("qp_solved", traj.qp_solved, samples),
         _counts("active_constraints", traj.active_constraints, samples),
         _nullable("stage_cost", traj.stage_cost, samples),
     )
     keys = tuple(TOPIC_SCHEMAS["/solver"]["properties"])
-    return [_encode(dict(zip(keys, values))).encode() for values in columns]
+    return [orjson.dumps(dict(zip(keys, values))) for values in columns]
 
 
 def _array(name: str, value: Any, shape: tuple, dtype=None) -> np.ndarray:
@@ -268,8 +274,8 @@ def _array(name: str, value: Any, shape: tuple, dtype=None) -> np.ndarray:
     return array
 
 
-def _finite(name: str, value: Any, shape: tuple) -> list:
-    """The array as nested Python floats; ValueError on the first non-finite entry."""
+def _finite(name: str, value: Any, shape: tuple) -> np.ndarray:
+    """The float64 array; ValueError on the first non-finite entry."""
     array = _array(name, value, shape, dtype=float)
     bad = ~np.isfinite(array)
     if bad.any():
@@ -277,7 +283,7 @@ def _finite(name: str, value: Any, shape: tuple) -> list:
         raise ValueError(
             f"trajectory.{name}{list(where)} = {array[where]}: an MCAP log holds finite data only"
         )
-    return array.tolist()
+    return array
 
 
 def _nullable(name: str, value: Any, samples: int) -> list:
@@ -342,7 +348,8 @@ def _versions_metadata(versions: dict[str, str]) -> dict[str, str]:
 
 
 def read_case_log(path: Path) -> CaseLog:
-    """Read a log written by ``write_case_log`` (chunk CRCs checked).
+    """Read a log written by ``write_case_log`` (chunk CRCs checked), every topic but the Foxglove
+    scene's (``scene.SCENE_TOPICS``, drawn by Foxglove, not data of the case).
 
     Field types come from each channel's schema in the file, so the file is self-describing.
     Raises ValueError when the summary or the ``case``/``versions`` metadata is missing.
@@ -353,16 +360,18 @@ def read_case_log(path: Path) -> CaseLog:
         if summary is None:
             raise ValueError(f"{path}: MCAP file without a summary section")
         metadata = {record.name: record.metadata for record in reader.iter_metadata()}
-        data: dict[int, list[bytes]] = {channel_id: [] for channel_id in summary.channels}
-        times: dict[int, list[int]] = {channel_id: [] for channel_id in summary.channels}
-        for _, channel, message in reader.iter_messages(log_time_order=False):
+        channels = {i: c for i, c in summary.channels.items() if c.topic not in scene.SCENE_TOPICS}
+        data: dict[int, list[bytes]] = {channel_id: [] for channel_id in channels}
+        times: dict[int, list[int]] = {channel_id: [] for channel_id in channels}
+        topics = [channel.topic for channel in channels.values()]
+        for _, channel, message in reader.iter_messages(topics=topics, log_time_order=False):
             data[channel.id].append(message.data)
             times[channel.id].append(message.log_time)
     for name in ("case", "versions"):
         if name not in metadata:
             raise ValueError(f"{path}: no {name!r} metadata record")
     topics = {}
-    for channel_id, channel in summary.channels.items():
+    for channel_id, channel in channels.items():
         schema = summary.schemas.get(channel.schema_id)
         properties = json.loads(schema.data)["properties"] if schema is not None else {}
         topics[channel.topic] = _decode(data[channel_id], properties)
