@@ -15,7 +15,6 @@ import numpy as np
 import pandas as pd
 
 from quadstudy.report import study_tables
-from quadstudy.report.collect import ReportError
 from quadstudy.report.render import fmt
 from quadstudy.report.study_tables import NOT_APPLICABLE, OK
 from quadstudy.report.tables import RECORD_FIELDS
@@ -88,8 +87,7 @@ def _cell_text(cell: pd.Series, stat: str, statuses: list[str], usual_count: int
 def pivot_frame(summary: pd.DataFrame, study: str, profile: str, rows: str, columns: str, metric: str,
                 stat: str = "mean") -> FrameTable:
     """The ``stat`` of ``metric`` per ``rows`` x ``columns`` cell (``study_tables.pivot_cells``)."""
-    if stat not in study_tables.STATS:
-        raise ReportError([f"--stat: {stat!r} is not one of {', '.join(study_tables.STATS)}"])
+    stat = study_tables.check_stat(stat)
     cells = study_tables.pivot_cells(summary, rows, columns, metric)
     usual = int(cells["count"].max())
     statuses = [c for c in cells.columns[cells.columns.get_loc("count") + 1:] if c != "cases"]

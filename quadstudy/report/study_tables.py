@@ -185,10 +185,13 @@ def study_table(summary: pd.DataFrame, pivot: Sequence[str] | str | None = None,
             raise ReportError(["--metric: only with --pivot ROWS,COLUMNS"])
         return case_table(summary)
     rows, columns = parse_pivot(pivot)
+    return wide(pivot_cells(summary, rows, columns, metric), check_stat(stat))
+
+
+def check_stat(stat: str) -> str:
     if stat not in STATS:
         raise ReportError([f"--stat: {stat!r} is not one of {', '.join(STATS)}"])
-    cells = pivot_cells(summary, rows, columns, metric)
-    return wide(cells, stat)
+    return stat
 
 
 def parse_pivot(pivot: Sequence[str] | str) -> tuple[str, str]:
