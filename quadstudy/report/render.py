@@ -223,7 +223,8 @@ def _frame_latex(table) -> list[str]:
 
 
 def latex(reports) -> str:
-    lines = ["% quadstudy report; needs \\usepackage{booktabs}. Cells of Tables 2-4: ours / paper (rel. diff.)", ""]
+    paper = ". Cells of Tables 2-4: ours / paper (rel. diff.)" if any(report.tables for report in reports) else ""
+    lines = [f"% quadstudy report; needs \\usepackage{{booktabs}}{paper}", ""]
     for report in reports:
         for table in report.tables:
             lines += _latex_table(table, report.profile)
