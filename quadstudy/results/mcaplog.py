@@ -347,14 +347,19 @@ def _versions_metadata(versions: dict[str, str]) -> dict[str, str]:
 # ---------------------------------------------------------------- reading
 
 
-def read_case_log(path: Path) -> CaseLog:
-    """Read a log written by ``write_case_log`` (chunk CRCs checked), every topic but the Foxglove
-    scene's (``scene.SCENE_TOPICS``, drawn by Foxglove, not data of the case).
+def read_case_log(path: Path | bytes) -> CaseLog:
+    """Read a log written by ``write_case_log`` (chunk CRCs checked), from its file or from the bytes
+    ``encode_case_log`` made (then messages name it ``<log>``), every topic but the Foxglove scene's
+    (``scene.SCENE_TOPICS``, drawn by Foxglove, not data of the case).
 
     Field types come from each channel's schema in the file, so the file is self-describing.
     Raises ValueError when the summary or the ``case``/``versions`` metadata is missing.
     """
-    with open(path, "rb") as stream:
+    if isinstance(path, bytes):
+        stream, path = io.BytesIO(path), "<log>"
+    else:
+        stream = open(path, "rb")  # noqa: SIM115 - closed by the with below
+    with stream:
         reader = make_reader(stream, validate_crcs=True)
         summary = reader.get_summary()
         if summary is None:

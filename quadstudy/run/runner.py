@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from quadstudy.analysis.summary import row_from_json, row_to_json, summarize
-from quadstudy.results.atomic import atomic_path, remove_stale_temporaries, write_atomic
+from quadstudy.results.atomic import remove_stale_temporaries, write_atomic
 from quadstudy.results.layout import SUMMARY_FILE, log_path
 from quadstudy.results.mcaplog import encode_case_log, read_metadata
 from quadstudy.results.trajectory import Trajectory
@@ -159,22 +159,28 @@ def reusable_outcome(case: CaseSpec, out_dir: Path) -> CaseOutcome | None:
 
 def run_study(
     study: Study,
-    out_root: Path,
+    out_root: Path | None,
     backend: str | None = None,
     on_case: Callable[[CaseOutcome], None] | None = None,
     options: RunOptions | None = None,
+    on_log: Callable[[str, bytes], None] | None = None,
 ) -> list[CaseOutcome]:
     """Run every case of ``study`` into ``out_root/<study>/``; return the outcomes in case order.
 
-    on_case is called once per case as it completes (reused ones first). Raises
-    ``executors.ExecutorError`` when the executor cannot start (nothing is written then)."""
+    on_case is called once per case as it completes (reused ones first), on_log with the id and MCAP
+    log of each case computed. ``out_root`` None writes nothing (the logs only reach ``on_log``; no
+    ``resume`` then). Raises ``executors.ExecutorError`` when the executor cannot start (nothing is
+    written then)."""
     options = options or RunOptions(backend=backend)
     cases = [with_backend(case, options.backend or backend) for case in study.cases]
-    out_dir = out_root / study.name
+    out_dir = None if out_root is None else out_root / study.name
+    if options.resume and out_dir is None:
+        raise ValueError("resume needs a results folder to reuse logs from")
     client = _dask_client(options) if options.executor == "dask" else None
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        remove_stale_temporaries(out_dir)
+        if out_dir is not None:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            remove_stale_temporaries(out_dir)
         outcomes: list[CaseOutcome | None] = [None] * len(cases)
         if options.resume:
             for index, case in enumerate(cases):
@@ -186,14 +192,18 @@ def run_study(
             case = cases[todo[position]]
             if isinstance(result, BaseException):  # the executor lost the case: record it as failed
                 result = compute_failure(case, f"{type(result).__name__}: {result}")
-            write_atomic(case_log_path(out_dir, case.id), result.log)
+            if out_dir is not None:
+                write_atomic(case_log_path(out_dir, case.id), result.log)
+            if on_log:
+                on_log(case.id, result.log)
             outcomes[todo[position]] = result.outcome
             if on_case:
                 on_case(result.outcome)
     finally:
         if client is not None:
             client.close()
-    write_summary(out_dir / SUMMARY_FILE, (outcome.row for outcome in outcomes))
+    if out_dir is not None:
+        write_summary(out_dir / SUMMARY_FILE, (outcome.row for outcome in outcomes))
     return outcomes
 
 
@@ -223,15 +233,19 @@ def _dask_client(options: RunOptions):
     return client
 
 
-def write_summary(path: Path, rows: Iterable[dict]) -> None:
-    """Write the summary table atomically (temporary file, then rename)."""
+def summary_text(rows: Iterable[dict]) -> str:
+    """The summary table as CSV text (one row per case, in the order given)."""
     import pandas as pd
 
     frame = pd.DataFrame(list(rows))
     if "horizon" in frame:
         frame["horizon"] = frame["horizon"].astype("Int64")  # integers with gaps (PID rows)
-    with atomic_path(path) as temporary:
-        frame.to_csv(temporary, index=False)
+    return frame.to_csv(index=False)
+
+
+def write_summary(path: Path, rows: Iterable[dict]) -> None:
+    """Write the summary table atomically (temporary file, then rename)."""
+    write_atomic(path, summary_text(rows))
 
 
 def total_fallback_steps(outcomes: Iterable[CaseOutcome]) -> tuple[int, int]:
@@ -241,5 +255,5 @@ def total_fallback_steps(outcomes: Iterable[CaseOutcome]) -> tuple[int, int]:
 
 
 __all__ = ["CaseOutcome", "CaseResult", "RunOptions", "RUN_RECORD", "run_study", "compute_case",
-           "reusable_outcome", "with_backend", "failed_trajectory", "write_summary",
+           "reusable_outcome", "with_backend", "failed_trajectory", "summary_text", "write_summary",
            "total_fallback_steps"]
