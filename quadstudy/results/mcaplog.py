@@ -27,6 +27,7 @@ written atomically (``atomic.write_atomic``: temporary file in the same director
 from __future__ import annotations
 
 import functools
+import io
 import json
 import math
 from dataclasses import dataclass, field
