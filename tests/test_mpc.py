@@ -4,11 +4,12 @@ cost of its own plan; constraints hold on every logged step; the two condensings
 import control
 import numpy as np
 import pytest
-from quadstudy.controllers.mpc.controller import weights
 
 from quadstudy.backends import available_backends
-from quadstudy.backends.base import UNCONSTRAINED, USABLE
 from quadstudy.controllers.base import StepLog
+from quadstudy.controllers.mpc.fallback import fallback_input
+from quadstudy.controllers.mpc.problem import weights
+from quadstudy.controllers.statuses import UNCONSTRAINED, USABLE_STEPS
 from quadstudy.run.bench import reference_inputs
 from quadstudy.run.simulate import case_models, simulate
 from quadstudy.vehicle.model import LinearModel
@@ -75,7 +76,7 @@ def test_value_function_is_the_cost_of_the_plan(make_case, bounds, through_qp):
     u0 = controller.step(k, x).u.copy()
     assert log.qp_solved[k] == through_qp
     controller.finish()
-    plan = controller.planned_inputs()
+    plan = controller.last_plan.inputs(controller.qp)
     x_ref = case.reference.states(0.2 * np.arange(k + 1, k + 1 + horizon), with_velocity=True)
     cost, state = 0.0, x.copy()
     for i in range(horizon):
@@ -126,10 +127,31 @@ def test_infeasible_qp_falls_back_and_the_case_completes(make_case):
                      controller={"kind": "mpc", "angle_bounds": [0.01, 0.01, 0.01], "input_bound": 0.01})
     trajectory = simulate(case)
     assert trajectory.status == "ok" and trajectory.samples == case.samples
-    assert not set(trajectory.solver_status) & USABLE  # ProxQP says infeasible or max_iter
+    assert not set(trajectory.solver_status) & USABLE_STEPS  # ProxQP says infeasible or max_iter
     assert np.all(np.isfinite(trajectory.input))
-    failed = np.array([s not in USABLE for s in trajectory.solver_status])
+    failed = np.array([s not in USABLE_STEPS for s in trajectory.solver_status])
     assert np.all(np.isnan(trajectory.cost[failed])), "no V* exists where the QP has no solution"
+
+
+@pytest.mark.parametrize("policy", ["shift", "hold", "zero", "soft"])
+def test_fallback_input_by_policy(make_case, policy):
+    """shift (and soft, once its soft QP failed) plays the last plan on open loop, then holds its last
+    input, and gives hover thrust before any plan; hold repeats the held input; zero is hover."""
+    case = make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"}, controller={"kind": "mpc", "horizon": 4})
+    _, model = case_models(case)
+    controller = case.controller.build()
+    controller.start(model, case.reference, 0.2 * np.arange(case.samples), StepLog.empty(case.samples), np.zeros(12))
+    controller.step(0, np.zeros(12))
+    plan, qp, held = controller.last_plan, controller.qp, np.array([1.0, 2.0, 3.0, 4.0])
+    assert plan.step == 0
+    planned = plan.inputs(qp)
+    for k, expected_shift in ((2, planned[2]), (9, planned[3])):
+        u = fallback_input(policy, plan, qp, k, held)
+        expected = {"shift": expected_shift, "soft": expected_shift, "hold": held, "zero": np.zeros(4)}[policy]
+        np.testing.assert_array_equal(u, expected)
+        assert u is not held
+    before_any_plan = fallback_input(policy, None, qp, 0, held)
+    np.testing.assert_array_equal(before_any_plan, held if policy == "hold" else np.zeros(4))
 
 
 @pytest.mark.parametrize("horizon", [40, 80])
@@ -162,15 +184,15 @@ def test_warm_start_is_the_plan_shifted(make_case):
     x, plans = np.zeros(12), []
     for k in range(3):
         x = model.ad @ x + model.bd @ controller.step(k, x).u
-        plans.append(controller._plan)
+        plans.append(controller.last_plan)
     assert all(log.qp_solved[:3]) and len(seen) == 3, "the first steps run the QP"
     assert seen[0] is None  # nothing to start from at step 0
     for k in (1, 2):
-        step, z, duals = plans[k - 1]
-        assert step == k - 1
+        plan = plans[k - 1]
+        assert plan.step == k - 1
         warm_z, warm_duals = seen[k]
-        np.testing.assert_array_equal(warm_z, np.concatenate([z[4:], np.zeros(4)]))
-        assert warm_duals is not None and warm_duals.shape == duals.shape
+        np.testing.assert_array_equal(warm_z, np.concatenate([plan.variables[4:], np.zeros(4)]))
+        assert warm_duals is not None and warm_duals.shape == plan.multipliers.shape
 
 
 @pytest.mark.parametrize(("horizon", "condensing"), [(10, "prestabilized"), (40, "prestabilized"), (10, "plain")])

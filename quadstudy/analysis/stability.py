@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from quadstudy.analysis.summary import summarize
-from quadstudy.backends.base import NO_QP, USABLE
+from quadstudy.controllers.statuses import NO_QP, USABLE_STEPS
 from quadstudy.results.atomic import write_atomic
 from quadstudy.results.layout import SUMMARY_FILE
 from quadstudy.results.mcaplog import read_case_log, to_trajectory
@@ -159,7 +159,7 @@ def fallback_steps(trajectory: Trajectory) -> np.ndarray:
     """The k where the QP gave no usable solution (infeasible, iteration limit, solver error) and the
     MPC applied its fallback plan; the V* logged there is that plan's cost, not an optimum."""
     status = np.asarray(trajectory.solver_status, dtype=str)
-    return np.flatnonzero(~np.isin(status, [*USABLE, NO_QP]))
+    return np.flatnonzero(~np.isin(status, [*USABLE_STEPS, NO_QP]))
 
 
 def is_fixed_point(trajectory: Trajectory) -> bool:

@@ -9,7 +9,7 @@ from collections import Counter
 import numpy as np
 
 from quadstudy.analysis import metrics
-from quadstudy.backends.base import NO_QP, STATUSES, USABLE
+from quadstudy.controllers.statuses import NO_QP, STEP_STATUSES, USABLE_STEPS
 from quadstudy.results.trajectory import Trajectory
 from quadstudy.study.case import CaseSpec
 
@@ -54,8 +54,8 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
     row["constraint_active_steps"] = int(np.sum(trajectory.active_constraints > 0))
     row["qp_steps"] = int(np.sum(trajectory.qp_solved))
     counts = Counter(trajectory.solver_status)
-    row["fallback_steps"] = sum(n for status, n in counts.items() if status not in USABLE and status != NO_QP)
-    row.update({f"n_{status}": counts.get(status, 0) for status in STATUSES})
+    row["fallback_steps"] = sum(n for status, n in counts.items() if status not in USABLE_STEPS and status != NO_QP)
+    row.update({f"n_{status}": counts.get(status, 0) for status in STEP_STATUSES})
     row.update(metrics.solve_time_percentiles(trajectory.solve_time_us))
     row.update(metrics.value_function_stats(trajectory.cost))
     scale = np.nanmax(np.abs(trajectory.cost)) if np.any(np.isfinite(trajectory.cost)) else 0.0

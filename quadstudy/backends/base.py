@@ -21,17 +21,16 @@ import numpy as np
 
 from quadstudy.errors import QuadstudyError
 
-#: Step statuses, shared by every backend so that summaries can count them across backends.
+#: How a solve ended, shared by every backend so that summaries can count them across backends (the
+#: controllers add their own step statuses: ``controllers/statuses.py``).
 OPTIMAL = "optimal"  # solved to the requested tolerance
-UNCONSTRAINED = "unconstrained"  # the unconstrained minimiser satisfied every constraint: no QP run
 INACCURATE = "inaccurate"  # solver stopped with a solution of reduced accuracy
 INFEASIBLE = "infeasible"  # no feasible point: the controller's fallback was applied
 MAX_ITER = "max_iter"  # iteration limit reached: fallback applied
 SOLVER_ERROR = "solver_error"  # the solver failed or raised: fallback applied
-SOFT = "soft"  # the QP had no usable solution; the soft-constrained QP's input was applied (controllers/soft.py)
-NO_QP = "none"  # the controller solves no QP (PID)
-STATUSES = (OPTIMAL, UNCONSTRAINED, INACCURATE, INFEASIBLE, MAX_ITER, SOLVER_ERROR, SOFT, NO_QP)
-USABLE = frozenset({OPTIMAL, UNCONSTRAINED, INACCURATE})
+STATUSES = (OPTIMAL, INACCURATE, INFEASIBLE, MAX_ITER, SOLVER_ERROR)
+#: Solves whose z is a solution the controller may apply.
+USABLE = frozenset({OPTIMAL, INACCURATE})
 
 
 class BackendError(QuadstudyError):

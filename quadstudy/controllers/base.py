@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadstudy.backends.base import NO_QP
+from quadstudy.controllers.statuses import NO_QP
 from quadstudy.vehicle.model import LinearModel
 from quadstudy.vehicle.plants import ContinuousLaw
 
@@ -30,7 +30,7 @@ class StepLog:
     active_constraints: np.ndarray
 
     @classmethod
-    def empty(cls, samples: int) -> "StepLog":
+    def empty(cls, samples: int) -> StepLog:
         return cls(
             status=np.full(samples, NO_QP, dtype=object),
             iterations=np.zeros(samples, dtype=int),

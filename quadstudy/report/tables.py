@@ -16,7 +16,8 @@ import pandas as pd
 from pydantic import ValidationError
 
 from quadstudy.analysis import metrics
-from quadstudy.backends.base import INACCURATE, INFEASIBLE, MAX_ITER, SOFT, SOLVER_ERROR
+from quadstudy.backends.base import INACCURATE, INFEASIBLE, MAX_ITER, SOLVER_ERROR
+from quadstudy.controllers.statuses import SOFT
 from quadstudy.report import published
 from quadstudy.report.collect import ProfileResults, how_to_get
 from quadstudy.results.mcaplog import to_trajectory

@@ -33,7 +33,7 @@ class Trajectory:
     input: (K, 4) rotor thrust deviations from hover u_k, F1..F4 (N), held over [t_k, t_k+1).
     disturbance: (K, 3) world-frame external force (N) acting over [t_k, t_k+1).
     measurement: (K, 12) the state the controller saw (with noise), or None when noise-free.
-    solver_status: (K,) status string per step (``backends.STATUSES``, or "none" for a PID).
+    solver_status: (K,) status string per step (``controllers.statuses.STEP_STATUSES``).
     solver_iterations: (K,) int, QP iterations (0 when no QP was solved).
     solve_time_us: (K,) wall time of the controller's step (update + solve), microseconds.
     cost: (K,) V*(k), the optimal MPC cost (SPEC section 2); NaN when the controller has none.

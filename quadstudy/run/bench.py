@@ -170,14 +170,14 @@ def reference_inputs(case: CaseSpec, states: np.ndarray) -> np.ndarray:
     from scipy import sparse
 
     from quadstudy.backends.proxsuite_sparse import sparse_mpc
-    from quadstudy.controllers.mpc.controller import weights
+    from quadstudy.controllers.mpc.problem import MPCProblem
     from quadstudy.vehicle.model import ANGLE_INDEX
 
     _, model = case_models(case)
-    spec, horizon = case.controller, case.controller.horizon
-    stage, terminal, r, _ = weights(spec, model)
-    bound = case.input_bound
-    data = sparse_mpc(model.ad, model.bd, stage, terminal, r, horizon, bound, spec.angle_bounds, ANGLE_INDEX)
+    horizon = case.controller.horizon
+    problem = MPCProblem.of(case.controller, model)
+    data = sparse_mpc(problem.a, problem.b, problem.stage, problem.terminal, problem.input_weight, horizon,
+                      problem.input_bound, problem.angle_bounds, ANGLE_INDEX)
     n_u, n_eq, n_in = data.n_u, data.dynamics.shape[0], data.rows.shape[0]
     cones = [clarabel.ZeroConeT(n_eq)] + ([clarabel.NonnegativeConeT(2 * n_in)] if n_in else [])
     matrix = sparse.vstack([data.dynamics, data.rows, -data.rows], format="csc")
@@ -187,7 +187,7 @@ def reference_inputs(case: CaseSpec, states: np.ndarray) -> np.ndarray:
         setattr(settings, key, value)
     out = np.zeros((len(states), n_u))
     for k, x in enumerate(states):
-        x_ref = case.reference.states(case.sample_time * np.arange(k + 1, k + 1 + horizon), spec.velocity_reference)
+        x_ref = case.reference.states(case.sample_time * np.arange(k + 1, k + 1 + horizon), case.controller.velocity_reference)
         solution = clarabel.DefaultSolver(sparse.triu(data.hessian, format="csc"), data.gradient(x_ref), matrix,
                                           np.concatenate([data.equality_rhs(x), limits]), cones, settings).solve()
         out[k] = np.asarray(solution.x)[:n_u]

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadstudy.backends.base import QPStructure
+from quadstudy.controllers.mpc.problem import MPCProblem
+from quadstudy.vehicle.model import ANGLE_INDEX
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,13 @@ def prediction_matrices(a, b, gain, horizon):
     mu = -k_bar @ x_start_phi
     nu = np.eye(n_u * horizon) - k_bar @ x_start_gam
     return phi, gam, mu, nu
+
+
+def condense_problem(problem: MPCProblem) -> CondensedQP:
+    """The condensed QP of ``problem``."""
+    return condense(problem.a, problem.b, problem.stage, problem.terminal, problem.input_weight, problem.horizon,
+                    problem.condensing_gain, problem.input_bound, problem.angle_bounds, ANGLE_INDEX,
+                    problem.ref_index)
 
 
 def condense(a, b, stage_weight, terminal_weight, input_weight, horizon, gain, input_bound, angle_bound,

@@ -30,16 +30,11 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from quadstudy.backends import make_backend
-from quadstudy.backends.base import (
-    SOFT,
-    SOLVER_ERROR,
-    UNCONSTRAINED,
-    USABLE,
-    QPStructure,
-)
+from quadstudy.backends.base import SOLVER_ERROR, USABLE, QPStructure
 from quadstudy.controllers.base import ControlAction, Controller
-from quadstudy.controllers.mpc.controller import weights
+from quadstudy.controllers.mpc.problem import weights
 from quadstudy.controllers.mpc.soft import SoftQP
+from quadstudy.controllers.statuses import SOFT, UNCONSTRAINED
 from quadstudy.vehicle.model import (
     ANGLE_INDEX,
     N_INPUTS,

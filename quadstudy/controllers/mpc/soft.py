@@ -16,7 +16,8 @@ keeps the Hessian positive definite. Both scale with the largest diagonal entry 
 units). Every bound is finite (backends and the active-set polish need finite numbers): S is far
 beyond any angle the linear model means, and the rows' other sides (``u_a + 2S``, ``l_a - 2S``)
 follow from the rest, so they never bind. Built once per case, on the first fallback, with the
-case's backend and solver settings; each use only changes vectors, as the QP does.
+case's backend and solver settings; each use only changes vectors, as the QP does. What to do
+with its answer is the controller's (``fallback.py``).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadstudy.backends import make_backend
-from quadstudy.backends.base import SOFT, USABLE, QPStructure
+from quadstudy.backends.base import USABLE, QPStructure
 from quadstudy.vehicle.model import N_INPUTS
 
 #: rho_1 and rho_2 relative to max(diag H), and the slack bound S (rad).
@@ -33,6 +34,12 @@ LINEAR_WEIGHT, QUADRATIC_WEIGHT, SLACK_LIMIT = 1e4, 1.0, 1e3
 
 class SoftQP:
     """The soft QP of one case's condensed QP ``qp`` (angle rows: the last ``angle_rows`` rows)."""
+
+    @classmethod
+    def of(cls, qp, angle_bounds, backend: str, settings: dict) -> SoftQP | None:
+        """The soft QP of ``qp`` solved by ``backend``, or None when the QP has no angle rows to relax
+        (``angle_bounds`` None)."""
+        return None if angle_bounds is None else cls(qp, 3 * qp.horizon, backend, settings)
 
     def __init__(self, qp, angle_rows: int, backend: str, settings: dict) -> None:
         n, m = qp.hessian.shape[0], qp.constraints.shape[0]
@@ -69,20 +76,8 @@ class SoftQP:
         """u_0 of the plan z from state x (U = Mu x + Nu z)."""
         return self.qp.nu[:N_INPUTS] @ z + self.qp.mu[:N_INPUTS] @ x
 
-
-def soft_fallback(controller, k: int, x: np.ndarray) -> np.ndarray | None:
-    """The input of step k from the soft QP of an ``MPCController`` whose QP just failed (its
-    vectors for this step come from ``qp_vectors``), with the step's status ``soft``; None when the case has no angle
-    constraints to relax or the soft QP fails too (the controller then shifts its last plan)."""
-    spec, qp, log = controller.spec, controller.qp, controller._log
-    angle_rows = 0 if spec.angle_bounds is None else 3 * qp.horizon
-    if angle_rows == 0:
-        return None
-    if controller._soft is None:
-        controller._soft = SoftQP(qp, angle_rows, spec.backend, spec.solver_settings)
-    z, iterations = controller._soft.solve(*controller.qp_vectors(k, x))
-    log.iterations[k] += iterations
-    if z is None:
-        return None
-    log.status[k] = SOFT
-    return controller._soft.first_input(z, x)
+    def input_for(self, vectors: tuple[np.ndarray, np.ndarray, np.ndarray], x: np.ndarray):
+        """(u_0 (4,) or None, iterations): the soft QP's first input at state x for the QP's vectors
+        (g, l, u) of the step; None when it has no usable solution either."""
+        z, iterations = self.solve(*vectors)
+        return (None if z is None else self.first_input(z, x)), iterations

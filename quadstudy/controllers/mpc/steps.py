@@ -1,0 +1,102 @@
+"""What an MPC case keeps from ``start`` to ``finish``: the maps a step evaluates (``StepMaps``,
+built once per case from the condensed QP and the reference preview) and what the steps record
+(``CaseRecord``: the states seen, the inputs applied, each QP step's plan).
+
+A step only evaluates affine maps of the state x_k (12,), with the reference's share precomputed per
+step (the preview is known at ``start``):
+
+    y_k = maps_x x_k + offsets[k]        rows [u_0 (4) | every constraint row / its bound (m')] at
+                                         the unconstrained minimiser (m' includes the plain
+                                         condensing's box rows)
+    g_k = grad_x x_k + gradient_offsets[k]                (eq. 4.8; the QP's vectors, QP steps only)
+    z*_k = unc_x x_k + minimiser_offsets[k]               (the unconstrained minimiser)
+    V(z*_k) = ||value_x x_k + value_offsets[k]||^2        (V*, SPEC section 2)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadstudy.controllers.base import ControlAction, StepLog
+from quadstudy.controllers.mpc.condensing import CondensedQP
+from quadstudy.controllers.mpc.plan import Plan
+from quadstudy.vehicle.model import N_INPUTS, N_STATES
+
+#: A row counts as active within this distance of its bound, relative to max(1, |bound|).
+ACTIVE_TOLERANCE = 1e-7
+
+
+@dataclass(frozen=True)
+class StepMaps:
+    """The per-case maps of the module docstring. maps_x (4 + m', 12) Fortran order (BLAS takes it
+    without a copy), offsets (K, 4 + m'); thresholds (m',): |row / bound| at or above which a row
+    counts as active; first_threshold: their minimum; gradient_offsets (K, n), minimiser_offsets
+    (K, n), value_offsets (K, p); windows (K, N r): X_ref of each step; references (K, 12): x_ref(t_k)
+    (for the stage costs); n_rows = m'."""
+
+    maps_x: np.ndarray
+    offsets: np.ndarray
+    thresholds: np.ndarray
+    first_threshold: float
+    gradient_offsets: np.ndarray
+    minimiser_offsets: np.ndarray
+    value_offsets: np.ndarray
+    windows: np.ndarray
+    references: np.ndarray
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.thresholds)
+
+    @classmethod
+    def build(cls, qp: CondensedQP, windows: np.ndarray, references: np.ndarray) -> StepMaps:
+        """The maps of ``qp`` for the reference windows (K, N r) and references (K, 12)
+        (``controller.preview_windows``)."""
+        n_u = N_INPUTS
+        u0_x, u0_r = qp.mu[:n_u] + qp.nu[:n_u] @ qp.unc_x, qp.nu[:n_u] @ qp.unc_ref
+        scale = 1.0 / qp.row_bound
+        rows_x = [(qp.constraints @ qp.unc_x + qp.bound_x) * scale[:, None]]
+        rows_r = [(qp.constraints @ qp.unc_ref) * scale[:, None]]
+        thresholds = [1.0 - ACTIVE_TOLERANCE * np.maximum(1.0, qp.row_bound) * scale]
+        if qp.box_bound is not None:
+            rows_x.append(qp.unc_x / qp.box_bound[:, None])
+            rows_r.append(qp.unc_ref / qp.box_bound[:, None])
+            thresholds.append(1.0 - ACTIVE_TOLERANCE * np.maximum(1.0, qp.box_bound) / qp.box_bound)
+        thresholds = np.concatenate(thresholds)
+        return cls(
+            maps_x=np.asfortranarray(np.vstack([u0_x, *rows_x])), offsets=windows @ np.vstack([u0_r, *rows_r]).T,
+            thresholds=thresholds, first_threshold=float(thresholds.min(initial=1.0)),
+            gradient_offsets=windows @ qp.grad_ref.T, minimiser_offsets=windows @ qp.unc_ref.T,
+            value_offsets=windows @ qp.value_ref.T, windows=windows, references=references)
+
+
+class CaseRecord:
+    """What the steps of one case record, for the plan, the fallback and ``finish``: states (K, 12)
+    as seen; applied[k] (4,) the input of step k (None: not taken); variables[k] (n,) and
+    multipliers[k] (m,) or None: the QP's answer at a QP step with a usable solution (None
+    otherwise); last_usable: the last step with a usable plan (None before the first); soft: the
+    soft-constrained QP, once a fallback built it; log, action: the simulator's."""
+
+    __slots__ = ("action", "applied", "last_usable", "log", "multipliers", "soft", "states", "variables")
+
+    def __init__(self, samples: int, log: StepLog) -> None:
+        self.states = np.zeros((samples, N_STATES))
+        self.applied: list[np.ndarray | None] = [None] * samples
+        self.variables: list[np.ndarray | None] = [None] * samples
+        self.multipliers: list[np.ndarray | None] = [None] * samples
+        self.last_usable: int | None = None
+        self.soft = None
+        self.log = log
+        self.action = ControlAction(np.zeros(N_INPUTS))
+
+    def plan(self, qp: CondensedQP, maps: StepMaps) -> Plan | None:
+        """The last usable plan (a shortcut step's: the unconstrained minimiser), None before one."""
+        k = self.last_usable
+        if k is None:
+            return None
+        state, variables = self.states[k], self.variables[k]
+        if variables is None:
+            variables = qp.unc_x @ state + maps.minimiser_offsets[k]
+        return Plan(k, state, variables, self.multipliers[k])
