@@ -12,7 +12,8 @@ import pytest
 
 import quadstudy
 from quadstudy.analysis.summary import TIMING_COLUMNS
-from quadstudy.backends import STATUSES, BackendError
+from quadstudy.backends import BackendError
+from quadstudy.controllers.statuses import STEP_STATUSES
 from quadstudy.results.frame import SOLVER_COLUMNS
 
 STUDY = {
@@ -77,7 +78,7 @@ def test_the_trajectory_frame_has_every_logged_column(tmp_path):
     assert list(frame.columns) == expected + [f"{name}_meas" for name in expected[:12]]
     assert frame.equals(quadstudy.read_log(tmp_path / "api_check" / "api_check-mpc-N8-s1.mcap"))
     assert np.allclose(frame["x_ref"], 2.0 * np.sin(frame.index))  # figure8: x = a sin(w t), a = 2, w = 1
-    assert set(frame["solver_status"]) <= set(STATUSES)
+    assert set(frame["solver_status"]) <= set(STEP_STATUSES)
     with pytest.raises(KeyError, match="did you mean 'api_check-mpc-N8-s1'"):
         results.trajectory("api_check-mpc-N8-s2x")
 
