@@ -41,7 +41,7 @@ def resolve(source: str | Path) -> Path:
     """The study file ``source`` names: an existing file, else a shipped study of that name. A name
     that is neither (and does not look like a path) raises ``StudyError`` listing the shipped ones."""
     path = Path(source)
-    if path.exists() or path.suffix or len(path.parts) > 1:
+    if path.is_file() or path.suffix or len(path.parts) > 1:
         return path  # a path: reading it says what is wrong with it
     studies = shipped_studies()
     if str(source) in studies:
