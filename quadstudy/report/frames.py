@@ -46,6 +46,19 @@ def _text(value) -> str:
     return fmt(value)
 
 
+def _axis_text(value) -> str:
+    """An axis value as written in a study file: 1.5, 20, dare (no fixed decimals)."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    return fmt(value, table1=True) if isinstance(value, float) else _text(value)
+
+
+def _axis_columns(grid: pd.DataFrame, count: int) -> pd.DataFrame:
+    """``grid`` with its first ``count`` columns (the axes) as text, the rest already text."""
+    return grid.apply(lambda column: column.map(_axis_text) if grid.columns.get_loc(column.name) < count
+                      else column.map(lambda v: v if isinstance(v, str) else _text(v)))
+
+
 def _plain(value):
     """A record value as plain Python: numpy scalars unwrapped, NaN -> None, n/a -> None."""
     if isinstance(value, np.generic):
@@ -66,7 +79,7 @@ def case_frame(summary: pd.DataFrame, study: str, profile: str) -> FrameTable:
     """One row per case of ``study``: its axes, status and the metrics that apply."""
     table = study_tables.case_table(summary)
     axes = study_tables.varying_axes(summary)
-    grid = table.reset_index().map(_text)
+    grid = _axis_columns(table.reset_index(), 1 + len(axes)).map(_text)
     records = [{**dict.fromkeys(RECORD_FIELDS), "table": STUDY_TABLE, "row": case_id, "column": column,
                 "value": _plain(value), "profile": profile, "study": study, "case_id": case_id,
                 "status": str(table.at[case_id, "status"]), "note": ""}
@@ -94,16 +107,18 @@ def pivot_frame(summary: pd.DataFrame, study: str, profile: str, rows: str, colu
     texts = cells.copy()
     texts["text"] = [_cell_text(cell, stat, statuses, usual) for _, cell in cells.iterrows()]
     grid = study_tables.wide(texts, "text").fillna(NOT_APPLICABLE)
-    grid.columns = [f"{columns} = {_text(value)}" for value in grid.columns]
-    grid = grid.reset_index().map(lambda v: v if isinstance(v, str) else _text(v))
-    seeds = "cases that differ only by seed" if "seed" in summary and summary["seed"].nunique() > 1 else "cases"
+    grid.columns = [f"{columns} = {_axis_text(value)}" for value in grid.columns]
+    row_names = grid.index.nlevels
+    grid = _axis_columns(grid.reset_index(), row_names)
+    by_seed = "seed" in summary and summary["seed"].nunique() > 1 and study_tables.SEED not in (rows, columns)
+    seeds = "cases that differ only by seed" if by_seed else "cases"
     notes = [f"Each cell: the {stat} of {metric} over its ok {seeds} (n = {usual} unless marked); "
              f"cases that did not finish ok are counted beside it ({', '.join(statuses)}), never in it."]
     if stat == "std":
         notes.append("std: the sample standard deviation (n - 1); NaN (a dash) for a single case.")
     title = f"Study `{study}`: {stat} of {metric}, {rows} x {columns}"
     return FrameTable(PIVOT, study, profile, title, grid, _plain_records(cells, profile=profile, study=study), notes,
-                      grid.shape[1] - grid.columns.str.startswith(f"{columns} = ").sum())
+                      row_names)
 
 
 def _difference_text(cell: pd.Series) -> str:
@@ -120,7 +135,7 @@ def compare_frame(summary: pd.DataFrame, study: str, profile: str, compare: str)
     cells = study_tables.compare_cells(summary, axis, a, b)
     grid = study_tables.compare_wide(cells.assign(text=cells.apply(_difference_text, axis=1)), "text")
     row_names = grid.index.nlevels
-    grid = grid.reset_index().map(lambda v: v if isinstance(v, str) else _text(v))
+    grid = _axis_columns(grid.reset_index(), row_names)
     title = f"Study `{study}`: {axis} = {a} -> {axis} = {b}, relative difference (B - A) / |A|"
     notes = [f"A: the case with {axis} = {a}, B: with {axis} = {b}, all other axes equal; negative: B is smaller. "
              "A dash: A is 0 or a value is undefined; a status: that case did not finish ok."]
