@@ -12,7 +12,9 @@ import typer
 
 from quadstudy import __version__
 from quadstudy.backends import REGISTRY
-from quadstudy.errors import EXIT_BAD_INPUT, EXIT_CASE_FAILED, QuadstudyError
+from quadstudy.errors import EXIT_BAD_INPUT, EXIT_CASE_FAILED, EXIT_INTERNAL, QuadstudyError
+from quadstudy.results.atomic import shown
+from quadstudy.run.stop import EXIT_SIGINT
 from quadstudy.study.limits import (
     DEFAULT_MAX_CASES,
     DEFAULT_MAX_STEPS,
@@ -35,10 +37,17 @@ def _print_version(value: bool) -> None:
         raise typer.Exit()
 
 
+#: Whether ``--debug`` asked for tracebacks (set by ``_options``).
+_DEBUG = {"on": False}
+
+
 @app.callback()
 def _options(version: bool = typer.Option(False, "--version", metavar=FLAG, callback=_print_version,
-                                          is_eager=True, help="Print the version and exit.")) -> None:
+                                          is_eager=True, help="Print the version and exit."),
+             debug: bool = typer.Option(False, "--debug", metavar=FLAG, help="Show the traceback of an error "
+                                        "instead of its one line (for a bug report).")) -> None:
     """Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's tables."""
+    _DEBUG["on"] = debug
 
 
 def _fail(lines: list[str], exit_code: int = EXIT_BAD_INPUT) -> None:
@@ -48,17 +57,39 @@ def _fail(lines: list[str], exit_code: int = EXIT_BAD_INPUT) -> None:
 
 
 def command(function: Callable) -> Callable:
-    """Register a command whose ``QuadstudyError`` becomes its lines on stderr and its exit code: the
-    one place where the package's errors meet the user."""
+    """Register a command whose errors become one line on stderr and the documented exit code: the one
+    place where errors meet the user (``QuadstudyError``: its lines and code; an OS error: the path and
+    what happened, 2; Ctrl-C: 130; anything else is a bug: one line, 3). ``--debug`` shows tracebacks."""
 
     @functools.wraps(function)
     def mapped(*args, **kwargs):
         try:
             return function(*args, **kwargs)
+        except (typer.Exit, typer.Abort):
+            raise
         except QuadstudyError as error:
+            if _DEBUG["on"]:
+                raise
             _fail(error.lines, error.exit_code)
+        except KeyboardInterrupt:
+            if _DEBUG["on"]:
+                raise
+            _fail(["interrupted"], EXIT_SIGINT)
+        except Exception as error:
+            if _DEBUG["on"]:
+                raise
+            _fail(*_unexpected(error))
 
     return app.command()(mapped)
+
+
+def _unexpected(error: Exception) -> tuple[list[str], int]:
+    """One line, and the exit code, for an error no layer turned into a ``QuadstudyError``."""
+    if isinstance(error, OSError):
+        where = f"{shown(error.filename)}: " if error.filename else ""
+        return [f"{where}{error.strerror or error}"], EXIT_BAD_INPUT
+    return [f"internal error: {type(error).__name__}: {error} (a bug in quadstudy: rerun with --debug "
+            "and report the traceback)"], EXIT_INTERNAL
 
 
 def _count(number: int, noun: str) -> str:
@@ -118,7 +149,10 @@ def run(
 
     options = RunOptions(backend=backend, jobs=jobs, executor=executor, scheduler=scheduler, resume=resume,
                          notes=study.advisories())
-    outcomes = _run_with_progress(study, out, options)
+    from quadstudy.run.stop import sigterm_raises
+
+    with sigterm_raises():
+        outcomes = _run_with_progress(study, out, options)
     for note in options.notes:
         typer.echo(f"note: {note}", err=True)
     for outcome in outcomes:

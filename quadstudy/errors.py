@@ -4,8 +4,9 @@ the command line returns for it (``cli`` maps them in one place; no traceback re
 
 from __future__ import annotations
 
-#: Exit codes of every command: 0 done; 1 a case failed (``run``); 2 bad input, nothing was done.
-EXIT_OK, EXIT_CASE_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+#: Exit codes of every command: 0 done; 1 a case failed (``run``); 2 bad input or an output that cannot
+#: be written; 3 a bug in quadstudy (an error no layer expected). Signals: 130 (SIGINT), 143 (SIGTERM).
+EXIT_OK, EXIT_CASE_FAILED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 class QuadstudyError(Exception):

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from quadstudy.results.atomic import OutputError
 from mcap.reader import make_reader
 
 from quadstudy.results import mcaplog
@@ -252,7 +254,7 @@ def test_failure_while_writing_removes_the_temporary_file(tmp_path, monkeypatch)
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "fsync", broken_fsync)  # wherever the write happens
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(OutputError, match="case.mcap: disk full"):  # the path and what happened
         write_case_log(path, make_trajectory(), DEFINITION, VERSIONS)
     assert path.read_bytes() == b"previous contents"
     assert os.listdir(tmp_path) == ["case.mcap"]

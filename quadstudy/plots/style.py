@@ -13,7 +13,7 @@ import matplotlib
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from quadstudy.results.atomic import atomic_path
+from quadstudy.results.atomic import atomic_file
 
 FORMATS = ("png", "svg", "pdf")
 
@@ -81,6 +81,6 @@ def save(figure: Figure, path: Path) -> Path:
     fmt = path.suffix.lstrip(".")
     metadata = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}.get(fmt)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with matplotlib.rc_context(RC), atomic_path(path) as temporary:
-        figure.savefig(temporary, format=fmt, metadata=metadata)
+    with matplotlib.rc_context(RC), atomic_file(path) as stream:
+        figure.savefig(stream, format=fmt, metadata=metadata)
     return path

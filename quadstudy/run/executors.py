@@ -25,6 +25,9 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
+import threading
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -36,6 +39,10 @@ from quadstudy.errors import QuadstudyError
 EXECUTORS = ("local", "dask")
 #: Seconds to wait for a Dask scheduler to answer.
 CONNECT_TIMEOUT = 10.0
+#: Seconds beyond CONNECT_TIMEOUT to wait for the client's own timeout before giving up on it.
+HANDSHAKE_MARGIN = 2.0
+#: How often a worker process checks that the main process is still there (s).
+PARENT_POLL_SECONDS = 0.5
 
 
 class ExecutorError(QuadstudyError):
@@ -74,20 +81,32 @@ def inline(function: Callable, items: list) -> Iterator[tuple[int, Any]]:
             yield index, function(item)
 
 
-def _single_threaded_blas() -> None:
-    """Worker initializer: runs before the worker imports numpy (this module imports nothing heavy)."""
+def _start_worker() -> None:
+    """Worker initializer, before the worker imports numpy (this module imports nothing heavy): BLAS
+    on one thread; Ctrl-C ignored (it reaches the whole process group, and the main process stops
+    the workers itself, without a traceback from each); and a watch that ends the worker when the
+    main process is gone (``kill -9``), instead of leaving it computing for nobody."""
     for name in SINGLE_THREAD_VARIABLES:
         os.environ.setdefault(name, "1")
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True, name="parent-watch").start()
+
+
+def _exit_with_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_SECONDS)
+    os._exit(1)
 
 
 def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int, Any]]:
     """Run ``function`` over ``items`` in ``jobs`` worker processes (see the module docstring)."""
     def new_pool() -> ProcessPoolExecutor:
         return ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_single_threaded_blas)
+                                   initializer=_start_worker)
 
     window, pending, cursor = 2 * jobs, {}, 0
     pool = new_pool()
+    stopped = True
     try:
         while cursor < len(items) or pending:
             broken = False
@@ -109,8 +128,21 @@ def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int,
                 pending.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
                 pool = new_pool()
+        stopped = False
     finally:
+        if stopped:  # interrupted: what is in flight will not be read, end it now
+            _terminate_workers(pool)
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _terminate_workers(pool: ProcessPoolExecutor) -> None:
+    """Send SIGTERM to the pool's workers (``ProcessPoolExecutor.terminate_workers`` from Python 3.14;
+    before it, through the pool's table of processes)."""
+    if hasattr(pool, "terminate_workers"):
+        pool.terminate_workers()
+        return
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        process.terminate()
 
 
 def _outcome(future) -> Any:
@@ -119,25 +151,58 @@ def _outcome(future) -> Any:
         return future.result()
     except BrokenProcessPool as error:
         return WorkerDied(f"a worker process died while this case was in flight ({error})")
-    except Exception as error:  # noqa: BLE001 - reported as the item's result
+    except Exception as error:
         return error
 
 
 def connect_dask(address: str):
-    """A ``distributed.Client`` for the scheduler at ``address``; ExecutorError if dask is missing
-    or the scheduler does not answer within ``CONNECT_TIMEOUT`` seconds."""
+    """A ``distributed.Client`` for the scheduler at ``address``; ExecutorError if dask is missing,
+    the address names no protocol dask knows, or no scheduler completes the handshake within
+    ``CONNECT_TIMEOUT`` seconds (distributed waits for the handshake without a timeout: a listener
+    that never answers would hang the run, so the client is built in a thread that is given up on)."""
     try:
         from distributed import Client
+        from distributed.comm import get_address_host, parse_address
+        from distributed.comm.registry import get_backend
     except ModuleNotFoundError:
         raise ExecutorError("--executor dask needs dask.distributed: pip install '.[dask]' in the quadstudy checkout") from None
     try:
-        return Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as error:
-        raise ExecutorError(f"--scheduler: no Dask scheduler answers at {address!r}: {error}") from None
+        get_backend(parse_address(address)[0])
+        get_address_host(address)
+    except (ValueError, TypeError) as error:
+        raise ExecutorError(f"--scheduler {address!r}: not a Dask address ({error}); e.g. tcp://host:8786") from None
+    built: dict[str, Any] = {}
+
+    def build() -> None:
+        try:
+            built["client"] = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+        except Exception as error:
+            built["error"] = error
+
+    thread = threading.Thread(target=build, daemon=True, name="dask-connect")
+    thread.start()
+    thread.join(CONNECT_TIMEOUT + HANDSHAKE_MARGIN)
+    if "client" in built:
+        return built["client"]
+    why = f"{type(built['error']).__name__}: {built['error']}" if "error" in built else "no handshake"
+    raise ExecutorError(f"--scheduler: no Dask scheduler answers at {address!r} within {CONNECT_TIMEOUT:g} s ({why})")
+
+
+def close_dask(client) -> None:
+    """Close the client whatever state its scheduler is in (gone, hung); never raises."""
+    try:
+        client.close(timeout=CONNECT_TIMEOUT)
+    except Exception:
+        pass
+
+
+class SchedulerLost(ExecutorError):
+    """The Dask scheduler stopped answering mid-run."""
 
 
 def dask(function: Callable, items: list, client) -> Iterator[tuple[int, Any]]:
-    """Run ``function`` over ``items`` as tasks of the cluster behind ``client``."""
+    """Run ``function`` over ``items`` as tasks of the cluster behind ``client``; ``SchedulerLost``
+    when the scheduler goes away (the client gives up reconnecting after its timeout)."""
     from distributed import as_completed
 
     window = 2 * max(1, sum(client.nthreads().values()))
@@ -148,6 +213,10 @@ def dask(function: Callable, items: list, client) -> Iterator[tuple[int, Any]]:
         outstanding[future.key] = (future, index)
         return future
 
+    def lost(error: BaseException | None) -> SchedulerLost:
+        why = f" ({type(error).__name__}: {error})" if error is not None else ""
+        return SchedulerLost(f"--scheduler {client.scheduler.address}: the Dask scheduler stopped answering{why}")
+
     cursor = min(window, len(items))
     try:
         completed = as_completed([submit(index) for index in range(cursor)], loop=client.loop)
@@ -155,16 +224,23 @@ def dask(function: Callable, items: list, client) -> Iterator[tuple[int, Any]]:
             _, index = outstanding.pop(future.key)
             try:
                 result = future.result()
-            except Exception as error:  # noqa: BLE001 - KilledWorker, CancelledError, a remote error
+            except Exception as error:
+                if client.status != "running":
+                    raise lost(error) from None
                 result = error
             future.release()
             if cursor < len(items):
                 completed.add(submit(cursor))
                 cursor += 1
             yield index, result
+    except (OSError, RuntimeError) as error:  # CommClosedError, ClosedClientError: the scheduler is gone
+        raise lost(error) from None
     finally:
-        if outstanding:  # interrupted: the cluster need not finish what nobody will read
-            client.cancel([future for future, _ in outstanding.values()])
+        if outstanding and client.status == "running":  # interrupted: the cluster need not finish them
+            try:
+                client.cancel([future for future, _ in outstanding.values()])
+            except Exception:
+                pass
 
 
 def worker_versions(client) -> dict[str, dict[str, str]]:

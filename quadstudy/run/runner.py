@@ -2,12 +2,16 @@
 
 - Failures are data: a case that raises is recorded as ``failed`` with its error (its log holds no
   samples), one that diverges as ``diverged``; the rest of the study still runs.
-- Nothing is lost: every output is written to a temporary name and renamed when complete
-  (``atomic.py``), so an interrupted run never leaves a truncated file. Each log records the content
-  hash of its resolved case and its summary row (metadata record ``quadstudy.run``); with ``resume``
-  a case whose log exists with the same hash and status ``ok`` or ``diverged`` is not run again and
-  its recorded row is used. A changed case has another hash and is rerun; a ``failed`` one is rerun
-  (its failure may have been the machine's).
+- Nothing is lost: the study folder is checked before the first case (``results.folder``); each log
+  is written to an exclusive temporary and renamed when complete, made durable with the others of
+  its batch (``results.commit``: group commit), so an interrupted run never leaves a truncated file.
+  Each log records the content hash of its resolved case and its summary row (metadata record
+  ``quadstudy.run``); with ``resume`` a case whose log exists whole (``results.check``), with the same
+  hash, status ``ok`` or ``diverged`` and a recorded row equal to the one its data give, is not run
+  again. A changed case has another hash and is rerun; a ``failed`` one is rerun (its failure may
+  have been the machine's); a damaged one is rerun and the run says so.
+- A run stops early on an interrupt or a write failure (``stop.py``): the computed logs are written,
+  ``summary.csv`` lists the cases written so far, ``RunStopped`` says how to go on.
 - Where cases run (``executors.py``): this process, ``jobs`` worker processes, or a Dask cluster.
   Workers compute a case and return its log as bytes; only this process writes into the results
   folder. The summary lists the cases in study order whatever the order they finished in.
@@ -19,19 +23,29 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Iterable
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from quadstudy.analysis.summary import row_from_json, row_to_json, summarize
-from quadstudy.results.atomic import remove_stale_temporaries, write_atomic
+from quadstudy.results.atomic import OutputError, write_atomic
+from quadstudy.results.check import DamagedLog, check_log
+from quadstudy.results.commit import LogBatch
+from quadstudy.results.folder import prepare_study_folder
 from quadstudy.results.layout import SUMMARY_FILE, log_path
-from quadstudy.results.mcaplog import encode_case_log, read_metadata
+from quadstudy.results.mcaplog import (
+    encode_case_log,
+    read_case_log,
+    read_metadata,
+    to_trajectory,
+)
 from quadstudy.results.trajectory import Trajectory
 from quadstudy.results.versions import package_versions
 from quadstudy.run import executors
 from quadstudy.run.simulate import simulate
+from quadstudy.run.stop import RunStopped, Terminated
 from quadstudy.study.case import CaseSpec
 from quadstudy.study.definition import Study
 from quadstudy.vehicle.params import QuadParams
@@ -101,7 +115,7 @@ def simulate_case(case: CaseSpec) -> Trajectory:
         warnings.simplefilter("always")
         try:
             trajectory = simulate(case)
-        except Exception as error:  # noqa: BLE001 - a failing case is data, not a crash of the study
+        except Exception as error:
             trajectory = failed_trajectory(f"{type(error).__name__}: {error}")
     if caught:  # numerical warnings belong to the case's record, not to the terminal
         note = f"{len(caught)} warning(s), first: {caught[0].category.__name__}: {caught[0].message}"
@@ -120,11 +134,18 @@ def compute_case(case: CaseSpec) -> CaseResult:
 
 
 def _result(case: CaseSpec, trajectory: Trajectory) -> CaseResult:
-    row_text = row_to_json(summarize(case, trajectory))
+    row_text = row_to_json(_summary(case, trajectory))
     record = {"case_hash": case.content_hash(), "summary_row": row_text}
     log = encode_case_log(trajectory, case.definition(), package_versions(), extra_metadata={RUN_RECORD: record},
                           vehicle=case.parameters.apply(QuadParams()))
     return CaseResult(_outcome(case, trajectory.status, trajectory.message, row_from_json(row_text)), log)
+
+
+def _summary(case: CaseSpec, trajectory: Trajectory) -> dict:
+    """``summarize``, its numpy warnings kept off the terminal (a huge reference's RMSE overflows to inf,
+    which the row shows)."""
+    with np.errstate(all="ignore"):
+        return summarize(case, trajectory)
 
 
 def _outcome(case: CaseSpec, status: str, message: str, row: dict, reused: bool = False) -> CaseOutcome:
@@ -141,19 +162,29 @@ def case_log_path(out_dir: Path, case_id: str) -> Path:
     return path
 
 
-def reusable_outcome(case: CaseSpec, out_dir: Path) -> CaseOutcome | None:
-    """The recorded outcome of ``case`` if its complete log exists for the same resolved definition
-    (same content hash) with a reusable status; None when it must run."""
+def reusable_outcome(case: CaseSpec, out_dir: Path, notes: list[str] | None = None) -> CaseOutcome | None:
+    """The recorded outcome of ``case`` if its log exists whole (``results.check``) for the same
+    resolved definition (same content hash) with a reusable status, and the summary row it carries
+    equals the one recomputed from its data; None when it must run. A log found but not reused for
+    damage adds a line to ``notes`` (it is rerun and replaced)."""
     path = case_log_path(out_dir, case.id)
     if not path.is_file():
         return None
     try:
+        check_log(path)
         records = read_metadata(path)
         record, status = records[RUN_RECORD], records["case"]["status"]
         if record["case_hash"] != case.content_hash() or status not in REUSABLE:
             return None
-        return _outcome(case, status, records["case"]["message"], row_from_json(record["summary_row"]), reused=True)
-    except Exception:  # noqa: BLE001 - an unreadable or foreign log is simply rerun (and replaced)
+        row = row_from_json(record["summary_row"])
+        if row_to_json(_summary(case, to_trajectory(read_case_log(path)))) != row_to_json(row):
+            raise DamagedLog("its summary row differs from the one its data give")
+        return _outcome(case, status, records["case"]["message"], row, reused=True)
+    except DamagedLog as damage:
+        if notes is not None:
+            notes.append(f"{path.name}: not reused, {damage}; run again")
+        return None
+    except Exception:
         return None
 
 
@@ -167,44 +198,82 @@ def run_study(
 ) -> list[CaseOutcome]:
     """Run every case of ``study`` into ``out_root/<study>/``; return the outcomes in case order.
 
-    on_case is called once per case as it completes (reused ones first), on_log with the id and MCAP
-    log of each case computed. ``out_root`` None writes nothing (the logs only reach ``on_log``; no
-    ``resume`` then). Raises ``executors.ExecutorError`` when the executor cannot start (nothing is
-    written then)."""
+    on_case is called once per case as its log is durable (reused ones first), on_log with the id and
+    MCAP log of each case computed. ``out_root`` None writes nothing (the logs only reach ``on_log``;
+    no ``resume`` then). Raises ``executors.ExecutorError`` when the executor cannot start and
+    ``OutputError`` when the study folder cannot take the results (nothing is run then). A failure
+    to write mid-run, or an interrupt (``KeyboardInterrupt``, ``Terminated``), stops the run with
+    ``RunStopped`` once the logs already computed are written and ``summary.csv`` lists the cases
+    written so far."""
     options = options or RunOptions(backend=backend)
     cases = [with_backend(case, options.backend or backend) for case in study.cases]
-    out_dir = None if out_root is None else out_root / study.name
-    if options.resume and out_dir is None:
+    if options.resume and out_root is None:
         raise ValueError("resume needs a results folder to reuse logs from")
     client = _dask_client(options) if options.executor == "dask" else None
     try:
-        if out_dir is not None:
-            out_dir.mkdir(parents=True, exist_ok=True)
-            remove_stale_temporaries(out_dir)
-        outcomes: list[CaseOutcome | None] = [None] * len(cases)
+        out_dir = None if out_root is None else prepare_study_folder(
+            out_root, study.name, [SUMMARY_FILE, *(log_path(Path(), case.id).name for case in cases)])
+        outcomes = _run_cases(cases, out_dir, options, client, on_case, on_log)
+    finally:
+        if client is not None:
+            executors.close_dask(client)
+    if out_dir is not None:
+        write_summary(out_dir / SUMMARY_FILE, (outcome.row for outcome in outcomes))
+    return outcomes
+
+
+def _run_cases(cases, out_dir: Path | None, options: RunOptions, client, on_case, on_log) -> list[CaseOutcome]:
+    """The outcomes of ``cases``, reused (``--resume``) or computed; ``RunStopped`` when the run stops
+    early, after writing the summary of what is written."""
+    outcomes: list[CaseOutcome | None] = [None] * len(cases)
+    try:
         if options.resume:
             for index, case in enumerate(cases):
-                outcomes[index] = reusable_outcome(case, out_dir)
+                outcomes[index] = reusable_outcome(case, out_dir, options.notes)
                 if outcomes[index] is not None and on_case:
                     on_case(outcomes[index])
-        todo = [index for index, outcome in enumerate(outcomes) if outcome is None]
+        _compute_missing(cases, outcomes, out_dir, options, client, on_case, on_log)
+    except (OutputError, executors.SchedulerLost, KeyboardInterrupt, Terminated) as cause:
+        if out_dir is None:
+            raise
+        _write_partial_summary(out_dir / SUMMARY_FILE, outcomes, cause)
+        raise RunStopped(cause, sum(o is not None for o in outcomes), len(cases), out_dir) from None
+    return outcomes
+
+
+def _compute_missing(cases, outcomes, out_dir: Path | None, options: RunOptions, client, on_case, on_log) -> None:
+    """Compute the cases without an outcome and write their logs in batches (``LogBatch``); an
+    outcome is filled in, and ``on_case`` called, once its log is durable (at once without a folder)."""
+    todo = [index for index, outcome in enumerate(outcomes) if outcome is None]
+
+    def durable(index: int, outcome: CaseOutcome) -> Callable[[], None]:
+        def done() -> None:
+            outcomes[index] = outcome
+            if on_case:
+                on_case(outcome)
+        return done
+
+    with LogBatch(out_dir) if out_dir is not None else nullcontext() as batch:
         for position, result in _results([cases[i] for i in todo], options, client):
             case = cases[todo[position]]
             if isinstance(result, BaseException):  # the executor lost the case: record it as failed
                 result = compute_failure(case, f"{type(result).__name__}: {result}")
-            if out_dir is not None:
-                write_atomic(case_log_path(out_dir, case.id), result.log)
             if on_log:
                 on_log(case.id, result.log)
-            outcomes[todo[position]] = result.outcome
-            if on_case:
-                on_case(result.outcome)
-    finally:
-        if client is not None:
-            client.close()
-    if out_dir is not None:
-        write_summary(out_dir / SUMMARY_FILE, (outcome.row for outcome in outcomes))
-    return outcomes
+            done = durable(todo[position], result.outcome)
+            if batch is None:
+                done()
+            else:
+                batch.add(case_log_path(out_dir, case.id), result.log, done)
+
+
+def _write_partial_summary(path: Path, outcomes: list[CaseOutcome | None], cause: BaseException) -> None:
+    """The summary of the cases written so far (the run stopped); nothing when writing fails too."""
+    try:
+        write_summary(path, (outcome.row for outcome in outcomes if outcome is not None))
+    except OutputError:
+        if not isinstance(cause, OutputError):
+            raise
 
 
 def compute_failure(case: CaseSpec, message: str) -> CaseResult:

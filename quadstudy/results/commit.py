@@ -1,0 +1,127 @@
+"""Group commit: a study's case logs are made durable together, in batches, instead of one by one.
+
+Writing one log atomically costs two fsyncs (the file, then its folder after the rename); on a
+2,000-case sweep they were two thirds of the run. A ``LogBatch`` writes each log to its exclusive
+temporary (``atomic.create_temporary``) without waiting for the disk, and once ``max_files`` logs
+are waiting or the oldest has waited ``max_seconds``, it commits them: every temporary is fsynced,
+then every one is renamed to its final name, then the folder is fsynced once.
+
+The promise (docs/failure-modes.md):
+- crash or ``kill -9`` of the run: a log exists under its final name only once its bytes were all
+  written (it was renamed from a complete temporary), so every log ``--resume`` finds is whole;
+  temporaries are removed by the next run;
+- power loss: a log under its final name was fsynced before the rename, so it is whole too; the
+  renames of the last uncommitted batch (at most ``max_files`` logs, about ``max_seconds`` of work)
+  may be lost, and ``--resume`` runs those cases again;
+- a case is reported finished (``on_durable``) only once its batch is committed.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from quadstudy.results.atomic import create_temporary, fsync_directory, output_error
+
+#: Logs committed together; and the longest a finished log waits for its commit (s).
+MAX_FILES, MAX_SECONDS = 64, 1.0
+
+
+@dataclass
+class _Pending:
+    fd: int
+    temporary: Path
+    path: Path
+    on_durable: Callable[[], None]
+
+
+def _fsync(item: _Pending) -> None:
+    try:
+        os.fsync(item.fd)
+    except OSError as error:
+        raise output_error(error, item.temporary) from None
+
+
+def _close_and_rename(item: _Pending) -> None:
+    os.close(item.fd)
+    item.fd = -1
+    try:
+        os.replace(item.temporary, item.path)
+    except OSError as error:
+        item.temporary.unlink(missing_ok=True)
+        raise output_error(error, item.path) from None
+
+
+class LogBatch:
+    """Files of one folder written now and made durable together (see the module docstring).
+
+    Use as a context manager: on leaving it, normally or by an exception (an interrupt), what is
+    waiting is committed, so every log handed to ``add`` in full is kept. Raises ``OutputError``
+    naming the path on any write, fsync or rename failure: a log that could not be written in full
+    is removed and the complete ones before it committed; when an fsync or rename fails, the logs
+    of that batch not yet renamed are removed, the ones committed before stay."""
+
+    def __init__(self, folder: Path, max_files: int = MAX_FILES, max_seconds: float = MAX_SECONDS,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.folder = Path(folder)
+        self.max_files, self.max_seconds, self._clock = max_files, max_seconds, clock
+        self._pending: list[_Pending] = []
+        self._oldest = 0.0
+
+    def add(self, path: Path, data: bytes, on_durable: Callable[[], None]) -> None:
+        """Write ``data`` for ``path`` (in this batch's folder); ``on_durable`` is called once it is
+        committed."""
+        fd, temporary = create_temporary(Path(path))
+        if not self._pending:
+            self._oldest = self._clock()
+        self._pending.append(_Pending(fd, temporary, Path(path), on_durable))
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+        except OSError as error:  # this log is lost; the complete ones before it are kept
+            failed = self._pending.pop()
+            os.close(failed.fd)
+            failed.temporary.unlink(missing_ok=True)
+            self.commit()
+            raise output_error(error, path) from None
+        if len(self._pending) >= self.max_files or self._clock() - self._oldest >= self.max_seconds:
+            self.commit()
+
+    def commit(self) -> None:
+        """fsync every waiting file, rename each to its final name, fsync the folder once; then
+        report them durable."""
+        committed = []
+        try:
+            for item in self._pending:
+                _fsync(item)
+            while self._pending:
+                item = self._pending.pop(0)
+                _close_and_rename(item)
+                committed.append(item)
+        finally:
+            self.discard()
+            if committed:
+                fsync_directory(self.folder)
+                for item in committed:
+                    item.on_durable()
+
+    def discard(self) -> None:
+        """Remove the waiting temporaries (their logs are lost, the cases rerun by ``--resume``)."""
+        for item in self._pending:
+            if item.fd >= 0:
+                os.close(item.fd)
+            item.temporary.unlink(missing_ok=True)
+        self._pending.clear()
+
+    def __enter__(self) -> LogBatch:
+        return self
+
+    def __exit__(self, kind, error, traceback) -> None:
+        if kind is None or not issubclass(kind, OSError):
+            self.commit()
+        else:
+            self.discard()

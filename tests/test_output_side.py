@@ -1,0 +1,258 @@
+"""The output side of a run: the study folder checked before the first case, exclusive temporaries,
+group commit, write failures mid-run, --resume verifying logs whole, interrupts and dying processes.
+
+Every fault ends in one line and its exit code, writes nothing outside OUT, leaves every log whole,
+and --resume completes to the summary of an uninterrupted run.
+"""
+
+import errno
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from test_batch import (
+    MANY,
+    REPO,
+    assert_logs_complete,
+    assert_same_summary,
+    run,
+    summary,
+    write,
+)
+
+from quadstudy.results import atomic, commit
+from quadstudy.results.atomic import OutputError, write_atomic
+from quadstudy.results.check import DamagedLog, check_log
+from quadstudy.results.commit import LogBatch
+
+SMALL = """
+    study: small
+    base:
+      duration: 1.0
+      parameters: {mass: 2.0}
+      reference: {kind: hover, position: [0.0, 0.0, 1.0]}
+      initial_state: {z: 1.0, theta: 0.05}
+    matrix:
+      controller:
+        - {kind: pid}
+        - {kind: mpc, horizon: 4, label: lqr, input_bound: null, angle_bounds: null}
+        - {kind: mpc, horizon: 4, label: boxed, backend: cvxpy, input_bound: 2.0}
+"""
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+
+
+def one_line(result) -> str:
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in result.output, result.output
+    return lines[0]
+
+
+def test_a_link_planted_at_the_temporary_name_is_refused_and_its_target_untouched(tmp_path, monkeypatch):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    monkeypatch.setattr(atomic.secrets, "token_hex", lambda n: "abcd")
+    (tmp_path / f".out.txt.tmp-{os.getpid()}-abcd").symlink_to(victim)
+    with pytest.raises(OutputError, match="exists already"):
+        write_atomic(tmp_path / "out.txt", "data")
+    assert victim.read_text() == "precious" and not (tmp_path / "out.txt").exists()
+
+
+@pytest.mark.parametrize("fault, expected", [
+    ("out_file", "--out {out}: is a file, not a folder"),
+    ("study_file", "{out}/small: is a file, not a folder"),
+    ("study_link", "{out}/small: is a symbolic link"),
+    ("summary_folder", "{out}/small/summary.csv: is a folder, where the run writes a file"),
+    ("log_folder", "{out}/small/small-pid.mcap: is a folder, where the run writes a file"),
+])
+def test_the_output_side_is_checked_before_the_first_case(tmp_path, fault, expected):
+    out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    if fault == "out_file":
+        out.write_text("x")
+    else:
+        out.mkdir()
+    if fault == "study_file":
+        (out / "small").write_text("x")
+    if fault == "study_link":
+        (out / "small").symlink_to(elsewhere)
+    if fault in ("summary_folder", "log_folder"):
+        (out / "small" / ("summary.csv" if fault == "summary_folder" else "small-pid.mcap")).mkdir(parents=True)
+    result = run(write(tmp_path, SMALL), "--out", out)
+    assert result.exit_code == 2 and one_line(result).startswith(expected.format(out=out)), result.output
+    assert list(elsewhere.iterdir()) == [] and not [p for p in out.rglob("*.mcap") if p.is_file()]
+
+
+def test_a_folder_named_like_a_temporary_is_left_alone(tmp_path):
+    out = tmp_path / "out"
+    stray = out / "small" / ".small-pid.mcap.tmp-999999"
+    stray.mkdir(parents=True)
+    assert run(write(tmp_path, SMALL), "--out", out).exit_code == 0 and stray.is_dir()
+
+
+def test_a_results_root_that_is_a_link_is_resolved(tmp_path):
+    (tmp_path / "disk").mkdir()
+    (tmp_path / "results").symlink_to(tmp_path / "disk")
+    assert run(write(tmp_path, SMALL), "--out", tmp_path / "results").exit_code == 0
+    assert (tmp_path / "disk" / "small" / "summary.csv").is_file()
+
+
+def test_a_batch_commits_when_full_and_reports_logs_only_once_durable(tmp_path):
+    durable = []
+    with LogBatch(tmp_path, max_files=2, max_seconds=1e9) as batch:
+        batch.add(tmp_path / "a.mcap", b"a", lambda: durable.append("a"))
+        assert durable == [] and not (tmp_path / "a.mcap").exists()
+        batch.add(tmp_path / "b.mcap", b"b", lambda: durable.append("b"))
+        assert durable == ["a", "b"] and (tmp_path / "b.mcap").read_bytes() == b"b"
+        batch.add(tmp_path / "c.mcap", b"c", lambda: durable.append("c"))
+    assert durable == ["a", "b", "c"] and sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "b.mcap", "c.mcap"]
+
+
+def test_a_batch_commits_a_log_that_waited_max_seconds(tmp_path):
+    now = [0.0]
+    batch = LogBatch(tmp_path, max_files=100, max_seconds=1.0, clock=lambda: now[0])
+    batch.add(tmp_path / "a.mcap", b"a", lambda: None)
+    now[0] = 1.5
+    batch.add(tmp_path / "b.mcap", b"b", lambda: None)
+    assert (tmp_path / "a.mcap").exists() and (tmp_path / "b.mcap").exists()
+
+
+def test_a_disk_full_mid_run_stops_in_one_line_and_resume_completes_it(tmp_path, monkeypatch):
+    study, out = write(tmp_path, MANY), tmp_path / "out"
+    real_write, calls = os.write, [0]
+
+    def filling_write(fd, data):
+        calls[0] += 1
+        if calls[0] > 5:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_write(fd, data)
+
+    monkeypatch.setattr(commit.os, "write", filling_write)
+    result = run(study, "--out", out)
+    line = one_line(result)
+    assert result.exit_code == 2 and ": No space left on device; 5 of 24 cases written" in line, line
+    assert line.endswith("fix it and rerun with --resume") and str(out / "many") in line
+    assert len(summary(out / "many")) == 5
+    assert_logs_complete(out / "many", summary(out / "many").case_id)
+    monkeypatch.undo()
+    assert "5 reused" in run(study, "--out", out, "--resume").output
+    run(study, "--out", tmp_path / "whole")
+    assert_same_summary(out / "many", tmp_path / "whole" / "many")
+
+
+def test_resume_reruns_a_log_with_a_flipped_byte_and_says_so(tmp_path):
+    study, out = write(tmp_path, SMALL), tmp_path / "out"
+    run(study, "--out", out)
+    log = out / "small" / "small-lqr.mcap"
+    data = bytearray(log.read_bytes())
+    data[len(data) // 3] ^= 0xFF
+    log.write_bytes(bytes(data))
+    with pytest.raises(DamagedLog):
+        check_log(log)
+    result = run(study, "--out", out, "--resume")
+    assert result.exit_code == 0 and "2 reused" in result.output
+    assert "note: small-lqr.mcap: not reused, unreadable (CRCValidationError" in result.output
+    check_log(log)
+
+
+def test_resume_reruns_a_log_whose_summary_row_disagrees_with_its_data(tmp_path):
+    from quadstudy.results.mcaplog import (
+        read_case_log,
+        read_metadata,
+        to_trajectory,
+        write_case_log,
+    )
+    from quadstudy.run.runner import RUN_RECORD
+
+    study, out = write(tmp_path, SMALL), tmp_path / "out"
+    run(study, "--out", out)
+    path = out / "small" / "small-pid.mcap"
+    log, record = read_case_log(path), dict(read_metadata(path)[RUN_RECORD])
+    record["summary_row"] = record["summary_row"].replace('"status": "ok"', '"status": "ok", "rmse_z": 123.0', 1)
+    write_case_log(path, to_trajectory(log), log.definition, log.versions, extra_metadata={RUN_RECORD: record})
+    result = run(study, "--out", out, "--resume")
+    assert "small-pid.mcap: not reused, its summary row differs" in result.output and "2 reused" in result.output
+    assert summary(out / "small").set_index("case_id").loc["small-pid", "rmse_z"] != 123.0
+
+
+def start_run(study: Path, out: Path, *options: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "quadstudy", "run", str(study), "--out", str(out), *options],
+                            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def wait_for_logs(folder: Path, count: int, process: subprocess.Popen, seconds: float = 60) -> None:
+    deadline = time.monotonic() + seconds
+    while len(list(folder.glob("*.mcap"))) < count and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.01)
+
+
+def children(pid: int) -> list[int]:
+    found = subprocess.run(["pgrep", "-P", str(pid)], check=False, capture_output=True, text=True).stdout.split()
+    return [int(child) for child in found]
+
+
+def gone_within(pids: list[int], seconds: float) -> bool:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        if not any(Path(f"/proc/{pid}").exists() and "zombie" not in _state(pid) for pid in pids):
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/status").read_text().split("State:")[1].split("\n")[0].lower()
+    except (OSError, IndexError):
+        return "zombie"
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc for the worker processes")
+@pytest.mark.parametrize("sig, to_group, code", [(signal.SIGINT, True, 130), (signal.SIGTERM, False, 143)])
+def test_an_interrupted_run_says_how_far_it_got_and_its_workers_go(tmp_path, sig, to_group, code):
+    study, out = write(tmp_path, MANY.replace("seed: [0,", "seed: [20, 21, 22, 23, 24, 25, 26, 27, 0,")), tmp_path / "out"
+    process = start_run(study, out, "--jobs", "2")
+    wait_for_logs(out / "many", 1, process)
+    workers = children(process.pid)
+    (os.killpg if to_group else os.kill)(process.pid, sig)
+    _, stderr = process.communicate(timeout=60)
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert process.returncode == code and len(lines) == 1, stderr
+    assert lines[0].startswith("interrupted: ") and lines[0].endswith(" of 40 cases written; rerun with --resume")
+    written = int(lines[0].split()[1])
+    assert len(summary(out / "many")) == written == len(list((out / "many").glob("*.mcap")))
+    assert gone_within(workers, 10)
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc for the worker processes")
+def test_workers_exit_when_the_main_process_is_killed(tmp_path):
+    study, out = write(tmp_path, MANY), tmp_path / "out"
+    process = start_run(study, out, "--jobs", "2")
+    wait_for_logs(out / "many", 1, process)
+    workers = children(process.pid)
+    assert workers
+    process.kill()
+    process.communicate()
+    assert gone_within(workers, 10)
+
+
+def test_runs_killed_at_random_moments_leave_only_whole_logs_and_resume_to_the_same_summary(tmp_path):
+    """kill -9 at a few random moments (seeded), each after a random delay of at most 2 s: every log
+    left is whole (``check_log``) and --resume after the last kill completes to the uninterrupted summary."""
+    study, out = write(tmp_path, MANY), tmp_path / "out"
+    folder, rng = out / "many", random.Random(14)
+    for _ in range(3):
+        process = start_run(study, out, "--resume")
+        time.sleep(rng.uniform(0.3, 2.0))
+        process.kill()
+        process.communicate()
+        for log in folder.glob("*.mcap"):
+            check_log(log)
+    assert run(study, "--out", out, "--resume").exit_code == 0
+    run(study, "--out", tmp_path / "whole")
+    assert_same_summary(folder, tmp_path / "whole" / "many")
+    assert_logs_complete(folder, summary(folder).case_id)
