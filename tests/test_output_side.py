@@ -256,3 +256,26 @@ def test_runs_killed_at_random_moments_leave_only_whole_logs_and_resume_to_the_s
     run(study, "--out", tmp_path / "whole")
     assert_same_summary(folder, tmp_path / "whole" / "many")
     assert_logs_complete(folder, summary(folder).case_id)
+
+
+@pytest.mark.parametrize("address, expected", [
+    ("silent", "--scheduler: no Dask scheduler answers at 'tcp://127.0.0.1:{port}' within 0.5 s"),
+    ("bogus://127.0.0.1:1", "--scheduler 'bogus://127.0.0.1:1': not a Dask address (unknown address scheme"),
+])
+def test_a_scheduler_that_never_answers_or_a_bad_address_is_one_line(tmp_path, monkeypatch, address, expected):
+    pytest.importorskip("distributed")
+    import socket
+
+    from quadstudy.run import executors
+
+    monkeypatch.setattr(executors, "CONNECT_TIMEOUT", 0.5)
+    monkeypatch.setattr(executors, "HANDSHAKE_MARGIN", 0.5)
+    with socket.socket() as listener:  # accepts connections, never says a word
+        listener.bind(("127.0.0.1", 0))
+        listener.listen(4)
+        port = listener.getsockname()[1]
+        if address == "silent":
+            address = f"tcp://127.0.0.1:{port}"
+        result = run(write(tmp_path, SMALL), "--out", tmp_path / "out", "--executor", "dask", "--scheduler", address)
+    assert result.exit_code == 2 and one_line(result).startswith(expected.format(port=port)), result.output
+    assert not (tmp_path / "out").exists()
