@@ -8,6 +8,7 @@ and --resume completes to the summary of an uninterrupted run.
 import errno
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -144,18 +145,21 @@ def test_a_disk_full_mid_run_stops_in_one_line_and_resume_completes_it(tmp_path,
     assert_same_summary(out / "many", tmp_path / "whole" / "many")
 
 
-def test_resume_reruns_a_log_with_a_flipped_byte_and_says_so(tmp_path):
+@pytest.mark.parametrize("where, reason", [("chunk", "unreadable (CRCValidationError"),
+                                           ("summary", "the summary section's CRC does not match")])
+def test_resume_reruns_a_log_with_a_flipped_byte_and_says_so(tmp_path, where, reason):
     study, out = write(tmp_path, SMALL), tmp_path / "out"
     run(study, "--out", out)
     log = out / "small" / "small-lqr.mcap"
     data = bytearray(log.read_bytes())
-    data[len(data) // 3] ^= 0xFF
+    summary_start = int.from_bytes(data[-28:-20], "little")  # the footer's first field
+    data[1000 if where == "chunk" else summary_start + 100] ^= 0xFF
     log.write_bytes(bytes(data))
-    with pytest.raises(DamagedLog):
+    with pytest.raises(DamagedLog, match=re.escape(reason)):
         check_log(log)
     result = run(study, "--out", out, "--resume")
     assert result.exit_code == 0 and "2 reused" in result.output
-    assert "note: small-lqr.mcap: not reused, unreadable (CRCValidationError" in result.output
+    assert f"note: small-lqr.mcap: not reused, {reason}" in result.output
     check_log(log)
 
 
