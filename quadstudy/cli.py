@@ -305,7 +305,8 @@ def bench(
     horizons: str = typer.Option("5,10,20,40", "--horizons", help="Comma-separated horizons N."),
     backends: Optional[str] = typer.Option(None, "--backends", help="Comma-separated backends (default: every "
                                            "installed one); cvxpy:SOLVER picks cvxpy's solver, e.g. cvxpy:OSQP; "
-                                           "proxsuite-sparse: the MPC's sparse formulation."),
+                                           "proxsuite-sparse: the MPC's sparse formulation; NAME-trajectory "
+                                           "(e.g. proxsuite-trajectory): the trajectory-linearised MPC."),
     steps: int = typer.Option(100, "--steps", min=2, help="Closed-loop steps per run."),
     mass: float = typer.Option(20.0, "--mass", help="Mass (kg) of model and plant: 20 = Table 1, 2 = paper_match."),
     json_file: Optional[Path] = typer.Option(None, "--json", help="Also write the rows as JSON to FILE."),

@@ -56,3 +56,16 @@ def test_repeated_rows_are_medians_of_the_runs(monkeypatch):
     assert row["repeats"] == 3 and row["median_us"] == 2.0 and row["p99_us"] == 20.0
     assert row["ratio"] == pytest.approx(2.0 / row["floor_median_us"])
     assert set(TIME_KEYS) < set(ROW_KEYS)
+
+
+def test_trajectory_rows_time_the_trajectory_mpc_on_the_nonlinear_plant():
+    from quadstudy.run.bench import bench_case
+
+    case = bench_case("daqp-trajectory", 5, 10, 2.0)
+    assert case.controller.linearization == "trajectory" and case.controller.backend == "daqp"
+    assert case.plant == "nonlinear" and case.position_limit is None
+    assert bench_case("daqp", 5, 10, 2.0).controller.linearization == "hover"  # no row asks for it unless named
+    row = run_one("proxsuite-trajectory", 5, steps=10, mass=2.0)
+    assert row["status"] == "ok" and row["steps"] == 10 and row["max_dev"] is None
+    assert row["median_us"] > row["floor_median_us"] > 0
+    assert "| proxsuite-trajectory | 5 |" in format_table([row]) and "| - |" in format_table([row])

@@ -7,6 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 
+from quadstudy.analysis.metrics import tracking_rmse
 from quadstudy.analysis.summary import summarize
 from quadstudy.cli import app
 from quadstudy.controllers.mpc.ltv import affine_stage, jacobians_at
@@ -90,9 +91,11 @@ def test_on_the_nonlinear_plant_the_trajectory_mpc_flies_the_path_the_hover_mpc_
     assert np.all(np.isfinite(trajectory.cost))
 
 
-def test_tracking_limit_defaults_by_plant_and_applies_when_given(make_case):
+def test_tracking_limit_defaults_off_only_in_the_paper_setting_and_applies_when_given(make_case):
     far = dict(reference={"kind": "hover", "position": [8.0, 0.0, 0.0]}, duration=2.0, parameters={"mass": 2.0})
-    assert simulate(make_case(**far)).status == "ok"  # linear plant: no limit by default
+    assert simulate(make_case(**far)).status == "ok"  # linear plant, hover MPC: no limit by default
+    assert make_case(controller={"kind": "pid"}).position_limit is None
+    assert make_case(controller=TRAJECTORY_MPC).position_limit == 5.0  # its model is not the linear plant
     lost = simulate(make_case(tracking_limit=7.5, **far))
     assert lost.status == "lost" and lost.samples == 1 and "> tracking_limit 7.5 m" in lost.message
     assert make_case(plant="nonlinear").position_limit == 5.0
@@ -130,8 +133,11 @@ def test_a_reference_falling_faster_than_g_is_short_of_thrust_of_any_size():
 
 def test_summary_and_validate_say_where_the_reference_asks_too_much(make_case, tmp_path):
     case = make_case(reference={"kind": "path3d"}, duration=19.0, parameters={"mass": 2.0}, controller={"kind": "pid"})
-    row = summarize(case, simulate(case))
+    trajectory = simulate(case)
+    row = summarize(case, trajectory)
     assert row["reference_short_from_s"] == pytest.approx(18.525, abs=0.01)
+    feasible = tracking_rmse(trajectory.outputs[:93], trajectory.reference[:93])  # t_92 = 18.4 s < 18.53 s
+    assert row["rmse_norm_feasible"] == pytest.approx(feasible["rmse_norm"]) != row["rmse_norm"]
     assert row["reference_short_of"] == "thrust above the rotors' sum" and row["reference_peak_thrust_g"] > 2.0
     study = tmp_path / "path.yaml"
     study.write_text(textwrap.dedent("""

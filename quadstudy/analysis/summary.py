@@ -50,7 +50,7 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
                else dict.fromkeys(("rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_norm"), np.nan))
     row.update(step_columns(case, trajectory))
     row["max_abs_u"] = float(np.max(np.abs(trajectory.input))) if trajectory.samples else np.nan
-    row.update(reference_columns(case))
+    row.update(reference_columns(case, trajectory))
     row["constraint_active_steps"] = int(np.sum(trajectory.active_constraints > 0))
     row["qp_steps"] = int(np.sum(trajectory.qp_solved))
     counts = Counter(trajectory.solver_status)
@@ -64,14 +64,20 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
     return row
 
 
-def reference_columns(case: CaseSpec) -> dict:
+def reference_columns(case: CaseSpec, trajectory: Trajectory) -> dict:
     """Where the reference asks for more than the vehicle has (``vehicle/flatness.py``): from when (s),
-    which limit, and the peak thrust it needs (in m g); NaN, 'none' and NaN when it never does."""
+    which limit, and the peak thrust it needs (in m g), NaN, 'none' and NaN when it never does; and
+    ``rmse_norm_feasible`` (m), the RMSE norm over the logged samples before that time (all of them
+    when the reference never asks too much; NaN without one)."""
     short = case.reference_shortfall()
+    feasible = trajectory.time < (np.inf if short is None else short.first_s)
+    rmse = (metrics.tracking_rmse(trajectory.outputs[feasible], trajectory.reference[feasible])["rmse_norm"]
+            if feasible.any() else np.nan)
     if short is None:
-        return {"reference_short_from_s": np.nan, "reference_short_of": "none", "reference_peak_thrust_g": np.nan}
+        return {"reference_short_from_s": np.nan, "reference_short_of": "none", "reference_peak_thrust_g": np.nan,
+                "rmse_norm_feasible": rmse}
     return {"reference_short_from_s": short.first_s, "reference_short_of": short.what,
-            "reference_peak_thrust_g": short.peak_g}
+            "reference_peak_thrust_g": short.peak_g, "rmse_norm_feasible": rmse}
 
 
 def step_columns(case: CaseSpec, trajectory: Trajectory) -> dict:

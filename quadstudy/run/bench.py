@@ -15,6 +15,12 @@ unconstrained minimiser, u_0; V* is logged after the run). In the same process:
   Clarabel (interior point, 1e-12; 1e-11 left ~1e-6 relative errors on the m = 2 path),
   independent of the condensing, the shortcut and every backend's method.
 
+A name ending ``-trajectory`` (``proxsuite-trajectory``, ``daqp-trajectory``) times the
+trajectory-linearised MPC (``controllers/mpc/ltv.py``) where it is meant to fly: the same path on
+the nonlinear plant (no tracking limit), with the weighting of ``studies/nonlinear.yaml`` that flies it
+(``TRAJECTORY_CONTROLLER``: Table 1's state weight, the path's velocities as references). Its floor is
+the hover MPC's of the same case; ``max_dev`` is None (the Clarabel reference solves the hover QP).
+
 Row keys (``ROW_KEYS``; all times in microseconds, per step):
     backend, N: what ran (``cvxpy:OSQP`` picks cvxpy's solver);
     median_us, p90_us, p99_us, max_us: percentiles of the step time over every step but the first
@@ -62,15 +68,21 @@ REFERENCE_SETTINGS = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e
                       "verbose": False}
 
 
-#: Bench names that select an MPC formulation besides the backend: ``proxsuite-sparse``.
-SPARSE_SUFFIX = "-sparse"
+#: Bench names that select an MPC formulation besides the backend: ``proxsuite-sparse``; or the
+#: trajectory-linearised MPC: ``proxsuite-trajectory`` (module docstring).
+SPARSE_SUFFIX, TRAJECTORY_SUFFIX = "-sparse", "-trajectory"
+#: The trajectory rows' controller settings besides horizon and backend, and their plant.
+TRAJECTORY_CONTROLLER = {"linearization": "trajectory", "cost": "state", "velocity_reference": True}
+TRAJECTORY_PLANT = {"plant": "nonlinear", "tracking_limit": "never"}
 
 
 def split_bench_name(backend: str) -> tuple[str, str, str]:
-    """(backend, solver or '', formulation) of a bench name: ``cvxpy:OSQP``, ``proxsuite-sparse``."""
+    """(backend, solver or '', formulation or 'trajectory') of a bench name: ``cvxpy:OSQP``,
+    ``proxsuite-sparse``, ``daqp-trajectory``."""
     name, _, solver = backend.partition(":")
-    if name.endswith(SPARSE_SUFFIX):
-        return name[: -len(SPARSE_SUFFIX)], solver, "sparse"
+    for suffix, kind in ((SPARSE_SUFFIX, "sparse"), (TRAJECTORY_SUFFIX, "trajectory")):
+        if name.endswith(suffix):
+            return name[: -len(suffix)], solver, kind
     return name, solver, "condensed"
 
 
@@ -78,12 +90,16 @@ def bench_case(backend: str, horizon: int, steps: int, mass: float) -> CaseSpec:
     """The 3-D path case with ``steps`` controller steps. backend: a name, ``cvxpy:SOLVER``, or
     ``proxsuite-sparse`` (the MPC's sparse formulation)."""
     name, solver, formulation = split_bench_name(backend)
-    controller = {"kind": "mpc", "horizon": horizon, "backend": name, "formulation": formulation}
+    controller, plant = {"kind": "mpc", "horizon": horizon, "backend": name}, {}
+    if formulation == "trajectory":
+        controller, plant = {**controller, **TRAJECTORY_CONTROLLER}, TRAJECTORY_PLANT
+    else:
+        controller["formulation"] = formulation
     if solver:
         controller["solver_settings"] = {"solver": solver}
     return CaseSpec.model_validate({
         "id": f"bench-{backend}-N{horizon}", "study": "bench", "parameters": {"mass": mass},
-        "reference": {"kind": "path3d"}, "controller": controller, "duration": 0.2 * (steps - 1),
+        "reference": {"kind": "path3d"}, "controller": controller, "duration": 0.2 * (steps - 1), **plant,
     })
 
 
@@ -119,14 +135,16 @@ class FloorController(Controller):
 def run_one(backend: str, horizon: int, steps: int = 100, mass: float = 20.0) -> dict:
     """One (backend, N) row of the benchmark (see the module docstring for the keys)."""
     case = bench_case(backend, horizon, steps, mass)
+    hover = case.controller.linearization == "hover"
+    floor_spec = case.controller if hover else case.controller.model_copy(update={"linearization": "hover"})
     setup_ms = _setup_ms(case)
     enabled = gc.isenabled()
     gc.disable()
     try:
         with single_threaded_blas():  # as a study runs its cases
             trajectory = simulate(case)
-            floor_us = simulate(case, FloorController(case.controller.build())).solve_time_us
-            numpy_floor_us = simulate(case, FloorController(case.controller.build(), numpy=True)).solve_time_us
+            floor_us = simulate(case, FloorController(floor_spec.build())).solve_time_us
+            numpy_floor_us = simulate(case, FloorController(floor_spec.build(), numpy=True)).solve_time_us
     finally:
         if enabled:
             gc.enable()
@@ -134,8 +152,10 @@ def run_one(backend: str, horizon: int, steps: int = 100, mass: float = 20.0) ->
     first = int(np.argmax(solved)) if solved.any() else None
     rest = np.delete(times, first) if first is not None else times
     qp_rest = np.delete(times[solved], 0) if first is not None else np.zeros(0)
-    reference = reference_inputs(case, trajectory.state)
-    scale = max(float(np.abs(reference).max()), 1e-300)
+    max_dev = None
+    if hover:
+        reference = reference_inputs(case, trajectory.state)
+        max_dev = float(np.abs(trajectory.input - reference).max() / max(float(np.abs(reference).max()), 1e-300))
     row = {
         "backend": backend, "N": horizon,
         "median_us": float(np.median(rest)), "p90_us": float(np.percentile(rest, 90)),
@@ -144,7 +164,7 @@ def run_one(backend: str, horizon: int, steps: int = 100, mass: float = 20.0) ->
         "qp_median_us": float(np.median(qp_rest)) if len(qp_rest) else None,
         "qp_p99_us": float(np.percentile(qp_rest, 99)) if len(qp_rest) else None,
         "warm_share": float(np.mean(solved & (trajectory.solver_iterations == 0))),
-        "max_dev": float(np.abs(trajectory.input - reference).max() / scale),
+        "max_dev": max_dev,
         "floor_median_us": float(np.median(floor_us)), "numpy_floor_median_us": float(np.median(numpy_floor_us)),
         "first_solve_us": float(times[first]) if first is not None else None,
         "setup_ms": setup_ms, "steps": trajectory.samples, "mass": mass, "status": trajectory.status, "repeats": 1,
@@ -226,10 +246,13 @@ def format_table(rows: list[dict]) -> str:
     def optional(value) -> str:
         return "-" if value is None else f"{value:.0f}"
 
+    def deviation(value) -> str:
+        return "-" if value is None else f"{value:.1e}"
+
     for row in rows:
         lines.append(
             f"| {row['backend']} | {row['N']} | {row['median_us']:.1f} | {row['p90_us']:.1f} | {row['p99_us']:.1f} "
             f"| {row['max_us']:.1f} | {row['ratio']:.1f} | {row['qp_share']:.2f} | {optional(row['qp_median_us'])} "
-            f"| {optional(row['qp_p99_us'])} | {optional(row['first_solve_us'])} | {row['max_dev']:.1e} "
+            f"| {optional(row['qp_p99_us'])} | {optional(row['first_solve_us'])} | {deviation(row['max_dev'])} "
             f"| {row['floor_median_us']:.2f} | {row['numpy_floor_median_us']:.2f} |")
     return "\n".join(lines) + "\n"

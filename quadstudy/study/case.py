@@ -30,11 +30,11 @@ StateName = Literal["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot"
 MAX_SAMPLES = 1_000_000
 #: duration / sample_time may differ from a whole number by this much (decimal steps such as 0.2).
 GRID_TOLERANCE = 1e-9
-#: ``tracking_limit: plant`` (the default) on a plant other than the linear one (m). On the linear
-#: plant (the MPC's own model: the paper's setting) the default is no limit: two of the paper_match
-#: stability cases track the path with errors of 5.1 and 10.8 m and end ``ok`` (the golden tables),
-#: a limit of a few metres would call them lost (docs/nonlinear.md).
-NONLINEAR_TRACKING_LIMIT = 5.0
+#: ``tracking_limit: auto`` (the default), m, for every case but the paper's setting: the linear plant
+#: with a controller designed on it (the hover MPC, whose model is that plant, or a PID). There the
+#: default is no limit: two of the paper_match stability cases track the path with errors of 5.1 and
+#: 10.8 m and end ``ok`` (the golden tables); a limit of a few metres would call them lost.
+AUTO_TRACKING_LIMIT = 5.0
 
 
 class CaseSettings(BaseModel):
@@ -53,9 +53,9 @@ class CaseSettings(BaseModel):
     noise: MeasurementNoise | None = None
     seed: NonNegativeInt = 0
     divergence_limit: PositiveFloat = Field(1e4, description="a state entry beyond this magnitude = diverged")
-    tracking_limit: Union[PositiveFloat, Literal["plant", "never"]] = Field(
-        "plant", description="a position error |p - p_ref| beyond this (m) = lost; 'plant': "
-        f"{NONLINEAR_TRACKING_LIMIT:g} m on a nonlinear plant, never on the linear one; 'never'")
+    tracking_limit: Union[PositiveFloat, Literal["auto", "never"]] = Field(
+        "auto", description="a position error |p - p_ref| beyond this (m) = lost; 'auto': "
+        f"{AUTO_TRACKING_LIMIT:g} m, except in the paper's setting (linear plant, the hover MPC or a PID): never")
     may_diverge: bool = Field(False, description="a diverged or lost case is a finding of the study, not a failure")
 
     @field_validator("sample_time")
@@ -84,9 +84,10 @@ class CaseSettings(BaseModel):
     @property
     def position_limit(self) -> float | None:
         """The resolved ``tracking_limit`` (m), None for no limit."""
-        if self.tracking_limit == "never" or (self.tracking_limit == "plant" and self.plant == "linear"):
-            return None
-        return NONLINEAR_TRACKING_LIMIT if self.tracking_limit == "plant" else self.tracking_limit
+        if self.tracking_limit != "auto":
+            return None if self.tracking_limit == "never" else self.tracking_limit
+        paper_setting = self.plant == "linear" and getattr(self.controller, "linearization", "hover") == "hover"
+        return None if paper_setting else AUTO_TRACKING_LIMIT
 
 
 class CaseSpec(CaseSettings):

@@ -3,13 +3,17 @@ along the previous plan shifted (successive linearisation, one QP per step, as r
 
 At step k, stage i = 0..N-1 is linearised at a point (xb_i, ub_i): xb_0 = x_k (the measured state),
 xb_i and ub_i the last usable plan's state and input of the same time (the plan shifted; past its end
-its last state and input). The continuous linearisation is affine,
+its last state and input; before the first plan: x_k and hover thrust). The stage model is the
+linearisation at that point of the exact zero-order-hold map F(x, u) (the nonlinear model flown over
+Ts with u held, SPEC section 4):
 
-    xdot = f(xb, ub) + A_c (x - xb) + B_c (u - ub) = A_c x + B_c u + c,   c = f(xb, ub) - A_c xb - B_c ub,
+    x_{i+1} = A_i x_i + B_i u_i + d_i,   A_i = dF/dx,  B_i = dF/du,  d_i = F(xb_i, ub_i) - A_i xb_i - B_i ub_i,
 
-and its exact ZOH over Ts (c held like an input) gives the stage model x_{i+1} = A_i x_i + B_i u_i + d_i.
-So the trim (the thrust that holds a tilted, moving vehicle) is in d_i, and the model is exact at the
-point itself whatever the attitude. At hover with ub = 0 it is the hover model of ``model.py`` (d = 0).
+the sensitivities integrated with the flight (``affine_stage``). So the trim (the thrust that holds a
+tilted, moving vehicle) is in d_i, and the stage is exact at its point whatever the attitude; at hover
+with ub = 0 it is the hover ZOH model of ``vehicle/model.py`` (d = 0). Linearising the continuous model
+at the point and discretising that instead was tried first: at m = 20 kg the rotors turn the vehicle by
+about a radian within one 0.2 s sample, the held-point model misses that, and the loop tumbled at once.
 
 The QP is condensed as ``condensing.py`` does for the hover model (same variables z = (v_0..v_{N-1}),
 u_i = -K x_i + v_i with the hover LQR gain K, or K = 0 for ``condensing: plain``), with time-varying
