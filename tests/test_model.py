@@ -6,7 +6,7 @@ import pytest
 from scipy.signal import cont2discrete
 
 from quadstudy.vehicle.model import LinearModel, dynamics, jacobians, zoh
-from quadstudy.vehicle.params import QuadParams
+from quadstudy.vehicle.params import VEHICLES, ParameterOverrides, QuadParams
 
 PARAMS = [QuadParams(), QuadParams(mass=2.0), QuadParams(mass=1.3, arm_length=0.31, inertia=0.02, gravity=9.7)]
 
@@ -79,3 +79,41 @@ def test_force_input_is_the_zoh_of_velocity_injection():
     step = model.ed @ np.array([1.0, 0.0, 0.0])
     assert step[0] == pytest.approx(0.2**2 / (2 * 2.0))
     assert step[6] == pytest.approx(0.2 / 2.0)
+
+
+def airframe_torques(p: QuadParams) -> np.ndarray:
+    """The torque rows of B from first principles: rotor i at (x_i, y_i) pushing F_i up gives the body
+    moments (y_i F_i, -x_i F_i) (r x F), its drag torque s_i (K_m / K_f) F_i about z."""
+    (xs, ys), ixx, iyy, izz = np.array(p.rotor_positions).T, *p.principal_inertia
+    return np.vstack([ys / ixx, -xs / iyy, p.yaw_torque_per_thrust * np.array(p.rotor_directions) / izz])
+
+
+@pytest.mark.parametrize("params", [*PARAMS, VEHICLES["hummingbird"], QuadParams(configuration="x")])
+def test_input_map_follows_the_rotor_positions(params):
+    _, b = jacobians(params)
+    np.testing.assert_allclose(b[9:12], airframe_torques(params), rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(b[8], np.full(4, 1.0 / params.mass), rtol=1e-15)
+
+
+def test_hummingbird_is_rotorpys_x_airframe():
+    """rotorpy's Hummingbird: rotor 1 front-left of its x axis at 45 degrees, arm 0.17 m, principal inertias."""
+    p = VEHICLES["hummingbird"]
+    np.testing.assert_allclose(p.rotor_positions[0], 0.17 * np.sqrt(0.5) * np.ones(2), rtol=1e-15)
+    assert p.principal_inertia == (3.65e-3, 3.68e-3, 7.03e-3) and p.mass == 0.5
+
+
+def test_a_study_selects_a_vehicle_and_overrides_on_top():
+    p = ParameterOverrides(vehicle="hummingbird", mass=0.6).apply(QuadParams())
+    assert p.configuration == "x" and p.mass == 0.6 and p.arm_length == 0.17
+    isotropic = ParameterOverrides(vehicle="hummingbird", inertia=0.01).apply(QuadParams())
+    assert isotropic.principal_inertia == (0.01, 0.01, 0.01)
+
+
+def test_gyroscopic_coupling_of_an_anisotropic_airframe():
+    """Euler's equations: rdot = (I_xx - I_yy) p q / I_zz with no rotor torque; zero when isotropic."""
+    x = np.zeros(12)
+    x[9:12] = [2.0, 3.0, 0.0]
+    hummingbird = VEHICLES["hummingbird"]
+    rdot = dynamics(x, np.zeros(4), hummingbird)[11]
+    assert rdot == pytest.approx((3.65e-3 - 3.68e-3) * 6.0 / 7.03e-3, rel=1e-12)
+    assert dynamics(x, np.zeros(4), QuadParams())[11] == 0.0

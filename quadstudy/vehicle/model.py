@@ -37,16 +37,19 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
 
 
 def rotor_torques(u: np.ndarray, params: QuadParams) -> np.ndarray:
-    """Body angular accelerations [pdot, qdot, rdot] (rad/s^2) from rotor forces (eqs. 2.4-2.6)."""
-    f1, f2, f3, f4 = u
-    inertia = params.inertia
-    return np.array(
-        [
-            params.arm_length * (f2 - f4) / inertia,
-            params.arm_length * (f1 - f3) / inertia,
-            params.yaw_torque_per_thrust * (f1 - f2 + f3 - f4) / inertia,
-        ]
-    )
+    """Body angular accelerations [pdot, qdot, rdot] (rad/s^2) from rotor forces u (4,) N (eqs. 2.4-2.6
+    for rotors at (x_i, y_i) with yaw directions s_i): [sum y_i F_i / I_xx, -sum x_i F_i / I_yy,
+    (K_m / K_f) sum s_i F_i / I_zz]. The paper's + configuration gives l (F2 - F4) / I, l (F1 - F3) / I."""
+    ixx, iyy, izz = params.principal_inertia
+    x, y, s = params.rotor_arrays
+    return np.array([(y @ u) / ixx, -(x @ u) / iyy, params.yaw_torque_per_thrust * (s @ u) / izz])
+
+
+def gyroscopic(rates: np.ndarray, params: QuadParams) -> np.ndarray:
+    """Euler's coupling (I_yy - I_zz) q r / I_xx, ... (rad/s^2): zero for an isotropic airframe."""
+    ixx, iyy, izz = params.principal_inertia
+    p, q, r = rates
+    return np.array([(iyy - izz) * q * r / ixx, (izz - ixx) * p * r / iyy, (ixx - iyy) * p * q / izz])
 
 
 def dynamics(x: np.ndarray, u: np.ndarray, params: QuadParams, force: np.ndarray | None = None) -> np.ndarray:
@@ -60,7 +63,8 @@ def dynamics(x: np.ndarray, u: np.ndarray, params: QuadParams, force: np.ndarray
     acceleration = rotation_zyx(phi, theta, psi)[:, 2] * thrust / params.mass - [0.0, 0.0, params.gravity]
     if force is not None:
         acceleration = acceleration + np.asarray(force) / params.mass
-    return np.concatenate([x[6:9], euler_rate_matrix(phi, theta) @ x[9:12], acceleration, rotor_torques(u, params)])
+    angular = rotor_torques(u, params) + gyroscopic(x[9:12], params)
+    return np.concatenate([x[6:9], euler_rate_matrix(phi, theta) @ x[9:12], acceleration, angular])
 
 
 def jacobians(params: QuadParams, step: float = 1e-20) -> tuple[np.ndarray, np.ndarray]:

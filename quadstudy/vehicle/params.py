@@ -2,9 +2,23 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
+from functools import cached_property
+from typing import Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, PositiveFloat
+
+#: Rotor i's (x, y) position in the body frame per unit arm length, and its yaw direction (+1: its
+#: drag torque is +K_m/K_f per newton about body z). plus: the paper's numbering, rotor 1 at -x, 2 at
+#: +y, 3 at +x, 4 at -y, which gives its pdot = l (F2 - F4) / I, qdot = l (F1 - F3) / I (eqs. 2.4-2.5);
+#: x: rotorpy's (its Hummingbird), rotor 1 at (+x, +y) (front left), then clockwise seen from above.
+CONFIGURATIONS = {
+    "plus": ((-1.0, 0.0), (0.0, 1.0), (1.0, 0.0), (0.0, -1.0)),
+    "x": tuple((sx * math.sqrt(0.5), sy * math.sqrt(0.5)) for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1))),
+}
+ROTOR_DIRECTIONS = (1.0, -1.0, 1.0, -1.0)
 
 
 @dataclass(frozen=True)
@@ -22,6 +36,8 @@ class QuadParams:
     inertia: float = 0.18
     moment_coefficient: float = 7.5e-7
     thrust_coefficient: float = 3.13e-5
+    principal_inertias: tuple[float, float, float] | None = None
+    configuration: Literal["plus", "x"] = "plus"
 
     @property
     def hover_thrust_per_rotor(self) -> float:
@@ -29,16 +45,48 @@ class QuadParams:
         return self.mass * self.gravity / 4.0
 
     @property
+    def principal_inertia(self) -> tuple[float, float, float]:
+        """(I_xx, I_yy, I_zz) (kg m^2)."""
+        return self.principal_inertias or (self.inertia,) * 3
+
+    @property
+    def rotor_positions(self) -> tuple[tuple[float, float], ...]:
+        """Rotor i's (x, y) in the body frame (m), i = 1..4 (``CONFIGURATIONS`` times the arm length)."""
+        return tuple((self.arm_length * x, self.arm_length * y) for x, y in CONFIGURATIONS[self.configuration])
+
+    @property
+    def rotor_directions(self) -> tuple[float, ...]:
+        return ROTOR_DIRECTIONS
+
+    @cached_property
+    def rotor_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x_i, y_i, s_i) as (4,) arrays: rotor positions (m) and yaw directions, for the dynamics."""
+        positions = np.array(self.rotor_positions)
+        return positions[:, 0], positions[:, 1], np.array(ROTOR_DIRECTIONS)
+
+    @property
     def yaw_torque_per_thrust(self) -> float:
         """K_m / K_f (m): yaw torque per newton of rotor thrust (SPEC section 1)."""
         return self.moment_coefficient / self.thrust_coefficient
 
 
+#: Parameter sets a study selects with ``parameters: {vehicle: NAME}``. hummingbird: rotorpy's AscTec
+#: Hummingbird (rotorpy/vehicles/hummingbird_params.py): X configuration, arm 0.17 m, rotorpy's k_eta
+#: and k_m as K_f and K_m, its principal inertias (``inertia`` holds I_xx).
+VEHICLES = {
+    "paper": QuadParams(),
+    "hummingbird": QuadParams(mass=0.5, arm_length=0.17, inertia=3.65e-3, principal_inertias=(3.65e-3, 3.68e-3, 7.03e-3),
+                              moment_coefficient=1.36e-7, thrust_coefficient=5.57e-6, configuration="x"),
+}
+
 
 class ParameterOverrides(BaseModel):
-    """Study-file overrides of ``QuadParams`` (any subset; every value strictly positive)."""
+    """Study-file overrides of ``QuadParams`` (any subset; every value strictly positive), on the
+    parameter set ``vehicle`` when given. ``inertia`` makes the airframe isotropic."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+    vehicle: Literal[tuple(VEHICLES)] | None = None  # type: ignore[valid-type]
 
     mass: PositiveFloat | None = None
     arm_length: PositiveFloat | None = None
@@ -46,6 +94,11 @@ class ParameterOverrides(BaseModel):
     inertia: PositiveFloat | None = None
     moment_coefficient: PositiveFloat | None = None
     thrust_coefficient: PositiveFloat | None = None
+    configuration: Literal["plus", "x"] | None = None
 
     def apply(self, params: QuadParams) -> QuadParams:
-        return replace(params, **self.model_dump(exclude_none=True))
+        changes = self.model_dump(exclude_none=True)
+        base = VEHICLES[changes.pop("vehicle")] if self.vehicle else params
+        if self.inertia is not None:
+            changes["principal_inertias"] = None
+        return replace(base, **changes)
