@@ -24,7 +24,8 @@ matrix:
     - {kind: mpc, label: mpc, horizon: 3, model_parameters: {mass: 2.5, inertia: 0.2}}
     - {kind: pid, label: pid}
 """
-PARAMETERS = {"mass", "arm_length", "gravity", "inertia", "moment_coefficient", "thrust_coefficient"}
+PARAMETERS = {"mass", "arm_length", "gravity", "inertia", "moment_coefficient", "thrust_coefficient",
+              "principal_inertias", "configuration", "vehicle"}  # vehicle: null, its numbers are written out
 
 
 def logged_definition(path) -> dict:
@@ -40,14 +41,14 @@ def test_a_log_alone_names_the_vehicle_that_flew_and_the_bound_that_applied(tmp_
     result = CliRunner().invoke(app, ["run", str(study), "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     mpc = logged_definition(tmp_path / "resolved" / "resolved-mpc.mcap")
-    assert set(mpc["parameters"]) == PARAMETERS and None not in mpc["parameters"].values()
+    assert set(mpc["parameters"]) == PARAMETERS and [k for k, v in mpc["parameters"].items() if v is None] == ["vehicle"]
     assert mpc["parameters"]["mass"] == 2.0 and mpc["parameters"]["inertia"] == QuadParams().inertia
     model = mpc["controller"]["model_parameters"]
-    assert set(model) == PARAMETERS and None not in model.values()
+    assert set(model) == PARAMETERS and [k for k, v in model.items() if v is None] == ["vehicle"]
     assert (model["mass"], model["inertia"], model["arm_length"]) == (2.5, 0.2, QuadParams().arm_length)
     assert mpc["controller"]["input_bound"] == 2.5 * 9.81 / 4  # 'hover' of the MPC's model, in N
     pid = logged_definition(tmp_path / "resolved" / "resolved-pid.mcap")
-    assert pid["parameters"]["mass"] == 2.0 and None not in pid["parameters"].values()
+    assert pid["parameters"]["mass"] == 2.0 and pid["parameters"]["principal_inertias"] == [0.18] * 3
 
 
 def test_resolution_is_idempotent_and_keeps_given_bounds():

@@ -12,6 +12,7 @@ from quadstudy.analysis import metrics
 from quadstudy.controllers.statuses import NO_QP, STEP_STATUSES, USABLE_STEPS
 from quadstudy.results.trajectory import Trajectory
 from quadstudy.study.case import CaseSpec
+from quadstudy.vehicle.plant_specs import plant_label
 
 #: Columns that measure this machine's speed rather than the case; they differ between two runs.
 TIMING_COLUMNS = ("solve_time_p50_us", "solve_time_p99_us")
@@ -34,7 +35,7 @@ def case_columns(case: CaseSpec) -> dict:
         "backend": controller.backend if is_mpc else None,
         "reference": case.reference.kind,
         "disturbance": case.axes.get("disturbance", "none" if not case.disturbances else "custom"),
-        "plant": case.plant,
+        "plant": plant_label(case.plant),
         "mass": case.vehicle.mass,
         "model_mass": case.model_vehicle.mass,
         "seed": case.seed,

@@ -88,8 +88,40 @@ class PIDSpec(BaseModel):
     kd: NonNegativeFloat = 20.0
     mode: Literal["continuous", "discrete"] = "continuous"
     derivative: Literal["error", "measurement"] = Field("error", description="differentiate e or -z")
+    loops: Literal["altitude", "position"] = Field(
+        "altitude", description="altitude: the paper's z loop alone; position: x/y, attitude and yaw loops too "
+        "(controllers/position_pid.py)")
+    xy_gains: tuple[NonNegativeFloat, NonNegativeFloat] = Field(
+        (1.0, 1.6), description="loops: position: x/y (kp (m/s^2)/m, kd (m/s^2)/(m/s))")
+    attitude_gains: tuple[NonNegativeFloat, NonNegativeFloat] = Field(
+        (16.0, 6.0), description="loops: position: roll and pitch (kp (rad/s^2)/rad, kd (rad/s^2)/(rad/s))")
+    yaw_gains: tuple[NonNegativeFloat, NonNegativeFloat] = Field(
+        (4.0, 3.0), description="loops: position: heading hold (kp, kd as attitude_gains)")
+    max_tilt: PositiveFloat = Field(1.0, description="loops: position: largest roll and pitch the x/y loops ask (rad)")
+    input_bound: Union[PositiveFloat, Literal["hover"], None] = Field(
+        None, description="|u_i| clip (N) like an ESC; 'hover' = m g / 4, the default with loops: position; "
+        "null = none, the default with loops: altitude (the paper's)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _position_loops_saturate(cls, data):
+        """loops: position clips at m g / 4 unless told otherwise (resolved here: the case log says it)."""
+        if isinstance(data, dict) and data.get("loops") == "position" and "input_bound" not in data:
+            return {**data, "input_bound": "hover"}
+        return data
+
+    @model_validator(mode="after")
+    def _altitude_loop_is_unclipped(self) -> "PIDSpec":
+        if self.loops == "altitude" and self.input_bound is not None:
+            raise ValueError("input_bound clips the position PID's rotors (loops: position); the altitude PID "
+                             "is the paper's, unclipped")
+        return self
 
     def build(self) -> Controller:
+        if self.loops == "position":
+            from quadstudy.controllers.position_pid import ContinuousPositionPID, DiscretePositionPID
+
+            return ContinuousPositionPID(self) if self.mode == "continuous" else DiscretePositionPID(self)
         from quadstudy.controllers.pid import ContinuousPID, DiscretePID
 
         return ContinuousPID(self) if self.mode == "continuous" else DiscretePID(self)

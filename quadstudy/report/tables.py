@@ -23,6 +23,7 @@ from quadstudy.report.collect import ProfileResults, how_to_get
 from quadstudy.results.mcaplog import to_trajectory
 from quadstudy.results.trajectory import Trajectory
 from quadstudy.study.case import CaseSpec
+from quadstudy.vehicle.plant_specs import plant_label
 
 Value = float | int | str | None
 MISSING = "missing"  # Cell.status of a cell whose case is not in the results
@@ -203,7 +204,7 @@ def case_parameters(case: CaseSpec) -> dict[str, Value]:
         used["u_max"] = "none" if case.input_bound is None else case.input_bound
     else:
         used.update({"K_p": controller.kp, "K_i": controller.ki, "K_d": controller.kd})
-    used["plant"] = case.plant
+    used["plant"] = plant_label(case.plant)
     return used
 
 

@@ -17,7 +17,7 @@ from quadstudy.results.trajectory import STATE_NAMES, Trajectory
 from quadstudy.signals.disturbances import sampled_forces
 from quadstudy.study.case import CaseSpec
 from quadstudy.vehicle.model import N_INPUTS, N_STATES, LinearModel
-from quadstudy.vehicle.plants import PLANTS
+from quadstudy.vehicle.plants import make_plant
 
 NO_RATE = np.zeros(0)  # the controller-state input of a controller without a ContinuousLaw
 
@@ -51,7 +51,7 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     log = StepLog.empty(samples)
     x0 = np.asarray(case.initial_vector())
     controller.start(controller_model, case.reference, times, log, x0)
-    plant = PLANTS[case.plant](plant_model, controller.law)
+    plant = make_plant(case.plant, plant_model, controller.law)
     law = controller.law
 
     states, inputs = np.zeros((samples, N_STATES)), np.zeros((samples, N_INPUTS))
@@ -70,7 +70,9 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
         action = controller.step(k, seen)
         solve_time[k] = (clock.perf_counter_ns() - started) * 1e-3
         plant.kick(x, action.impulse, impulses[k])
-        inputs[k] = action.u if law is None else action.u + law.gain_x @ x + law.gain_c @ augmented[N_STATES:]
+        inputs[k] = action.u if law is None else law.input(action.u, x, augmented[N_STATES:])
+        if law is not None and law.bound is not None:  # the plant clips inside the interval: count it at t_k
+            log.active_constraints[k] = law.rotors_at_bound(inputs[k])
         if k == samples - 1:
             break
         augmented = plant.advance(augmented, action.u, NO_RATE if action.rate is None else action.rate, forces[k])

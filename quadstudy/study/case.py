@@ -24,6 +24,7 @@ from quadstudy.signals.references import Reference, StepReference
 from quadstudy.study.resolution import resolved_fields
 from quadstudy.vehicle.flatness import Shortfall, demand, fine_grid, shortfall
 from quadstudy.vehicle.params import ParameterOverrides, QuadParams
+from quadstudy.vehicle.plant_specs import PlantSpec, plant_spec
 
 StateName = Literal["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot", "p", "q", "r"]
 #: At most this many samples per case (a guard against a typo such as sample_time: 0.00002).
@@ -44,7 +45,7 @@ class CaseSettings(BaseModel):
 
     duration: PositiveFloat = Field(20.0, description="simulated time T (s)")
     sample_time: PositiveFloat = Field(0.2, description="Ts (s)")
-    plant: Literal["linear", "nonlinear"] = "linear"
+    plant: PlantSpec = Field("linear", description="linear | nonlinear | rotorpy | {kind: rotorpy, aero, motor_lag}")
     parameters: ParameterOverrides = Field(default_factory=ParameterOverrides)
     initial_state: dict[StateName, float] = Field(default_factory=dict)
     reference: Reference = Field(default_factory=lambda: StepReference(kind="step"))
@@ -57,6 +58,11 @@ class CaseSettings(BaseModel):
         "auto", description="a position error |p - p_ref| beyond this (m) = lost; 'auto': "
         f"{AUTO_TRACKING_LIMIT:g} m, except in the paper's setting (linear plant, the hover MPC or a PID): never")
     may_diverge: bool = Field(False, description="a diverged or lost case is a finding of the study, not a failure")
+
+    @field_validator("plant", mode="before")
+    @classmethod
+    def _plant_string(cls, value):
+        return plant_spec(value)
 
     @field_validator("sample_time")
     @classmethod
@@ -109,14 +115,14 @@ class CaseSpec(CaseSettings):
     @property
     def vehicle(self) -> QuadParams:
         """The plant's vehicle (resolved ``parameters``)."""
-        return QuadParams(**self.parameters.model_dump())
+        return self.parameters.parameters()
 
     @property
     def model_vehicle(self) -> QuadParams:
         """The vehicle the controller models: the MPC's resolved ``model_parameters``, else the plant's."""
         if self.controller.kind != "mpc":
             return self.vehicle
-        return QuadParams(**self.controller.model_parameters.model_dump())
+        return self.controller.model_parameters.parameters()
 
     @property
     def input_bound(self) -> float | None:

@@ -41,6 +41,7 @@ from pydantic import (
     NonNegativeInt,
     PositiveInt,
     ValidationError,
+    field_validator,
 )
 
 from quadstudy.backends import REGISTRY
@@ -50,8 +51,19 @@ from quadstudy.signals.disturbances import Disturbance
 from quadstudy.signals.references import Reference
 from quadstudy.study.case import CaseSettings, CaseSpec
 from quadstudy.study.limits import HARD_LIMITS, Limits
-from quadstudy.study.reading import StudyError, check_plain_data, format_errors, read_yaml
+from quadstudy.study.reading import (
+    StudyError,
+    check_plain_data,
+    format_errors,
+    read_yaml,
+)
 from quadstudy.vehicle.params import ParameterOverrides
+from quadstudy.vehicle.plant_specs import (
+    PlantSpec,
+    RotorpyPlantSpec,
+    plant_label,
+    plant_spec,
+)
 
 AXES = ("controller", "reference", "horizon", "disturbance", "backend", "parameters", "plant", "seed")
 #: A case id longer than this would make file names too long for common file systems (255 bytes).
@@ -83,7 +95,12 @@ class Matrix(_Strict):
     disturbance: list[DisturbanceSet] = Field(default_factory=list, min_length=1)
     backend: list[Literal[tuple(REGISTRY)]] = Field(default_factory=list, min_length=1)  # type: ignore[valid-type]
     parameters: list[ParameterSet] = Field(default_factory=list, min_length=1)
-    plant: list[Literal["linear", "nonlinear"]] = Field(default_factory=list, min_length=1)
+    plant: list[PlantSpec] = Field(default_factory=list, min_length=1)
+
+    @field_validator("plant", mode="before")
+    @classmethod
+    def _plant_strings(cls, plants):
+        return [plant_spec(plant) for plant in plants] if isinstance(plants, list) else plants
     seed: list[NonNegativeInt] = Field(default_factory=list, min_length=1)
 
 
@@ -147,8 +164,8 @@ class Study:
     def advisories(self) -> list[str]:
         """What a valid study may not want (printed as notes by ``validate`` and ``run``): the plain
         condensing beyond ``PLAIN_CONDENSING_HORIZON``, references that ask for more than the vehicle
-        has (``CaseSettings.reference_shortfall``)."""
-        return self._plain_condensing_notes() + self._shortfall_notes()
+        has (``CaseSettings.reference_shortfall``), an altitude PID on a reference that moves in x, y."""
+        return self._plain_condensing_notes() + self._shortfall_notes() + self._altitude_pid_notes()
 
     def _shortfall_notes(self) -> list[str]:
         """One note per distinct shortfall: how many cases, the first, what the reference asks."""
@@ -157,6 +174,22 @@ class Study:
             if (short := case.reference_shortfall()) is not None:
                 groups.setdefault(f"the reference {case.reference.kind} {short.describe()}", []).append(case)
         return [f"{self.source}: {len(cases)} case(s) (first: {cases[0].id}): {text}" for text, cases in groups.items()]
+
+    def _altitude_pid_notes(self) -> list[str]:
+        import numpy as np
+
+        moving = []
+        for case in self.cases:
+            if case.controller.kind != "pid" or case.controller.loops != "altitude":
+                continue
+            xy = case.reference.outputs(case.sample_time * np.arange(case.samples))[:, :2]
+            if np.ptp(xy, axis=0).max() > 0.0:
+                moving.append(case)
+        if not moving:
+            return []
+        return [f"{self.source}: {len(moving)} case(s) (first: {moving[0].id}) fly a PID with loops 'altitude' (the "
+                f"default, the paper's: z only) on a reference that moves in x or y, which it does not follow; "
+                f"loops 'position' flies x, y, z and heading"]
 
     def _plain_condensing_notes(self) -> list[str]:
         plain = [case for case in self.cases if case.controller.kind == "mpc"
@@ -198,6 +231,7 @@ def load_study(source: str | Path | Mapping[str, Any], limits: Limits = HARD_LIM
     cases = [case for part, source in parts for case in expand(part, source, spec.profile, spec.overrides)]
     _check_unique(cases, path)
     _check_solver_settings(cases, path)
+    _check_rotorpy_cases(cases, path)
     study = Study(spec.study, spec.profile, spec.description, cases, path)
     too_large = limits.problems(path, len(cases), study.steps)
     if too_large:
@@ -276,6 +310,8 @@ def axis_label(axis: str, value: Any) -> str:
         return _label(value)
     if axis in ("disturbance", "parameters"):
         return value.label
+    if axis == "plant":
+        return plant_label(value)
     return {"horizon": f"N{value}", "seed": f"s{value}"}.get(axis, str(value))
 
 
@@ -303,6 +339,8 @@ def _apply_axis(settings: dict, axis: str, value: Any) -> bool:
         if settings["controller"]["kind"] != "mpc":
             return False
         settings["controller"][axis] = value
+    elif axis == "plant":
+        settings["plant"] = value if isinstance(value, str) else value.model_dump()
     elif axis == "disturbance":
         settings["disturbances"] = [force.model_dump() for force in value.forces]
     elif axis == "parameters":
@@ -340,6 +378,27 @@ def _check_unique(cases: list[CaseSpec], path: Path) -> None:
     if duplicates:
         raise StudyError([f"{path}: two cases share the id {i!r}: give the included studies distinct names"
                           for i in duplicates])
+
+
+def _check_rotorpy_cases(cases: list[CaseSpec], path: Path) -> None:
+    """rotorpy holds each command over the interval and has no external-force input: a case on it
+    must use a sampled controller and no force disturbances; and rotorpy must be installed."""
+    import importlib.util
+
+    lines = []
+    for case in cases:
+        if not isinstance(case.plant, RotorpyPlantSpec):
+            continue
+        where = f"{path}: case {case.id}: plant rotorpy"
+        if importlib.util.find_spec("rotorpy") is None:
+            raise StudyError([f"{where}: rotorpy is not installed (pip install 'quadstudy[rotorpy]')"])
+        if case.controller.kind == "pid" and case.controller.mode == "continuous":
+            lines.append(f"{where}: holds each input over the sample interval, so a continuous-time controller "
+                         f"cannot act inside it: use the PID's mode: discrete")
+        if case.disturbances:
+            lines.append(f"{where}: has no external-force input: leave out disturbances")
+    if lines:
+        raise StudyError(lines)
 
 
 def _check_solver_settings(cases: list[CaseSpec], path: Path) -> None:

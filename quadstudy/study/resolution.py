@@ -15,8 +15,9 @@ from quadstudy.vehicle.params import ParameterOverrides, QuadParams
 
 
 def full_overrides(params: QuadParams) -> ParameterOverrides:
-    """Every parameter of ``params`` as an override (no field left to a default)."""
-    return ParameterOverrides(**asdict(params))
+    """Every parameter of ``params`` as an override (no field left to a default: the principal
+    inertias written out even when all equal ``inertia``; ``vehicle`` is left out, its numbers are in)."""
+    return ParameterOverrides(**{**asdict(params), "principal_inertias": params.principal_inertia})
 
 
 def resolve_controller(controller, plant: QuadParams):

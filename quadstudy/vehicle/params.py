@@ -44,6 +44,11 @@ class QuadParams:
         """m g / 4 (N): what each rotor carries at hover, and the input bound of SPEC section 2."""
         return self.mass * self.gravity / 4.0
 
+    def __post_init__(self) -> None:
+        """One spelling of an isotropic airframe (None), so that equal vehicles compare equal."""
+        if self.principal_inertias is not None and tuple(self.principal_inertias) == (self.inertia,) * 3:
+            object.__setattr__(self, "principal_inertias", None)
+
     @property
     def principal_inertia(self) -> tuple[float, float, float]:
         """(I_xx, I_yy, I_zz) (kg m^2)."""
@@ -82,7 +87,7 @@ VEHICLES = {
 
 class ParameterOverrides(BaseModel):
     """Study-file overrides of ``QuadParams`` (any subset; every value strictly positive), on the
-    parameter set ``vehicle`` when given. ``inertia`` makes the airframe isotropic."""
+    parameter set ``vehicle`` when given. ``inertia`` alone makes the airframe isotropic."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -94,11 +99,16 @@ class ParameterOverrides(BaseModel):
     inertia: PositiveFloat | None = None
     moment_coefficient: PositiveFloat | None = None
     thrust_coefficient: PositiveFloat | None = None
+    principal_inertias: tuple[PositiveFloat, PositiveFloat, PositiveFloat] | None = None
     configuration: Literal["plus", "x"] | None = None
 
     def apply(self, params: QuadParams) -> QuadParams:
         changes = self.model_dump(exclude_none=True)
         base = VEHICLES[changes.pop("vehicle")] if self.vehicle else params
-        if self.inertia is not None:
+        if self.inertia is not None and self.principal_inertias is None:
             changes["principal_inertias"] = None
         return replace(base, **changes)
+
+    def parameters(self) -> QuadParams:
+        """The vehicle these overrides give on Table 1 (on ``vehicle`` when named)."""
+        return self.apply(QuadParams())

@@ -1,4 +1,5 @@
-"""The simulated airframe: the exact linear model (default) or the nonlinear one (SPEC section 4).
+"""The simulated airframe: the exact linear model (default), the nonlinear one (SPEC section 4), or
+rotorpy's (``rotorpy_``, the optional extra), as the case's ``plant`` says (``make_plant``).
 
 Both advance one sample interval with the controller's input held, the external force held, and
 (for a continuous-time controller) its ``ContinuousLaw`` integrated jointly with the airframe.
@@ -8,6 +9,7 @@ Impulses (a PID's derivative kick, an impulse disturbance) change velocities at 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -22,8 +24,10 @@ from quadstudy.vehicle.model import (
     rotor_torques,
     zoh,
 )
+from quadstudy.vehicle.plant_specs import PlantSpec, RotorpyPlantSpec
 
 RATE_INDEX = np.array([9, 10, 11])
+RTOL, ATOL = 1e-10, 1e-12  # solve_ivp tolerances of the integrated plants
 
 
 @dataclass(frozen=True)
@@ -40,13 +44,42 @@ class ContinuousLaw:
     gain_c: np.ndarray
     rate_x: np.ndarray
 
+    #: The plant may discretise it exactly with the airframe; a law that is not linear (the position
+    #: PID's ``CascadeLaw``) is integrated. bound: the |u_i| clip of such a law (N; it then counts
+    #: ``rotors_at_bound(u)`` for the log), None here.
+    linear: ClassVar[bool] = True
+    bound: ClassVar[float | None] = None
+
+    def input(self, u_k: np.ndarray, x: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """u(t) (4,) at state x (12,) and controller state c (nc,)."""
+        return u_k + self.gain_x @ x + self.gain_c @ c
+
+
+def integrate_interval(rate_of, law: ContinuousLaw | None, ts: float, state, u, rate) -> np.ndarray:
+    """[x; c] after ts (s) from ``state`` with u (4,) and ``rate`` (nc,) held: xdot = rate_of(x, u_now),
+    u_now = u, or the ContinuousLaw's u(t); c' = rate + rate_x x. DOP853 at tolerances RTOL, ATOL."""
+
+    def rhs(_t, w):
+        x, c = w[:N_STATES], w[N_STATES:]
+        if law is None:
+            return rate_of(x, u)
+        return np.concatenate([rate_of(x, law.input(u, x, c)), rate + law.rate_x @ x])
+
+    from scipy.integrate import (
+        solve_ivp,  # here: scipy.integrate costs ~0.2 s to import, linear runs skip it
+    )
+
+    return solve_ivp(rhs, (0.0, ts), state, method="DOP853", rtol=RTOL, atol=ATOL).y[:, -1]
+
 
 class LinearPlant:
-    """x_{k+1} = A_d x_k + B_d u_k + E_d f_k (eq. 2.20), or its closed-loop ZOH with a ContinuousLaw."""
+    """x_{k+1} = A_d x_k + B_d u_k + E_d f_k (eq. 2.20), or its closed-loop ZOH with a ContinuousLaw;
+    a law that is not linear (``ContinuousLaw.linear``) is integrated with the linear model instead."""
 
     def __init__(self, model: LinearModel, law: ContinuousLaw | None) -> None:
-        self.model = model
-        if law is None:
+        self.model, self.law = model, law
+        self._integrated = law is not None and not law.linear
+        if law is None or self._integrated:
             self._a, self._b = model.ad, np.hstack([model.bd, np.zeros((N_STATES, 0)), model.ed])
             return
         nc = law.rate_x.shape[0]
@@ -58,6 +91,10 @@ class LinearPlant:
 
     def advance(self, state: np.ndarray, u: np.ndarray, rate: np.ndarray, force: np.ndarray) -> np.ndarray:
         """Next augmented state [x; c] from [x; c] (12 + nc,), held u (4,), rate (nc,), force (3,) N."""
+        if self._integrated:
+            model, push = self.model, force_input_matrix(self.model.params) @ force
+            return integrate_interval(lambda x, u_now: model.a @ x + model.b @ u_now + push, self.law, model.ts,
+                                      state, u, rate)
         return self._a @ state + self._b @ np.concatenate([u, rate, force])
 
     def kick(self, x: np.ndarray, rotor_impulse: np.ndarray | None, world_impulse: np.ndarray) -> None:
@@ -68,29 +105,15 @@ class LinearPlant:
 
 
 class NonlinearPlant:
-    """Integrates the nonlinear model (``model.dynamics``) over each interval (DOP853, tight tolerances)."""
-
-    rtol, atol = 1e-10, 1e-12
+    """Integrates the nonlinear model (``model.dynamics``) over each interval (``integrate_interval``)."""
 
     def __init__(self, model: LinearModel, law: ContinuousLaw | None) -> None:
         self.model, self.law = model, law
 
     def advance(self, state, u, rate, force):
-        params, law = self.model.params, self.law
-
-        def rhs(_t, w):
-            x, c = w[:N_STATES], w[N_STATES:]
-            if law is None:
-                return dynamics(x, u, params, force)
-            u_now = u + law.gain_x @ x + law.gain_c @ c
-            return np.concatenate([dynamics(x, u_now, params, force), rate + law.rate_x @ x])
-
-        from scipy.integrate import (
-            solve_ivp,  # here: scipy.integrate costs ~0.2 s to import, linear runs skip it
-        )
-
-        solution = solve_ivp(rhs, (0.0, self.model.ts), state, method="DOP853", rtol=self.rtol, atol=self.atol)
-        return solution.y[:, -1]
+        params = self.model.params
+        return integrate_interval(lambda x, u_now: dynamics(x, u_now, params, force), self.law, self.model.ts,
+                                  state, u, rate)
 
     def kick(self, x, rotor_impulse, world_impulse):
         params = self.model.params
@@ -102,3 +125,14 @@ class NonlinearPlant:
 
 
 PLANTS = {"linear": LinearPlant, "nonlinear": NonlinearPlant}
+
+
+def make_plant(spec: PlantSpec, model: LinearModel, law: ContinuousLaw | None):
+    """The plant a case's ``plant`` names (``plant_specs``), for its model and controller law."""
+    if isinstance(spec, RotorpyPlantSpec):
+        from quadstudy.vehicle.rotorpy_ import (
+            RotorpyPlant,  # imports rotorpy, the optional extra
+        )
+
+        return RotorpyPlant(model, spec)
+    return PLANTS[spec](model, law)

@@ -1,4 +1,4 @@
-# expect: FILE: base.plant: Input should be 'linear' or 'nonlinear' (got 'nonlin'); did you mean 'nonlinear'?
+# expect: FILE: base.plant: unknown plant 'nonlin': linear, nonlinear, rotorpy or {kind: rotorpy, ...}; did you mean 'nonlinear'?
 study: plants
 base:
   plant: nonlin
