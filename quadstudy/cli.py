@@ -3,6 +3,7 @@ so ``quadstudy --help`` stays fast and imports no solver)."""
 
 from __future__ import annotations
 
+import contextlib
 import functools
 from collections.abc import Callable
 from pathlib import Path
@@ -283,13 +284,22 @@ def plot(
     out: Optional[Path] = typer.Option(None, "--out", help="Figure folder (OUT/<study>/ for several studies); "
                                        "default <study folder>/figures."),
     fmt: str = typer.Option("png", "--format", help="png, svg or pdf."),
+    only: Optional[str] = typer.Option(None, "--only", metavar="GROUPS",
+                                       help="Comma-separated: paper (figs. 2-10), cases (per-case figures), "
+                                       "stability (overview and table); default all."),
+    cases: Optional[str] = typer.Option(None, "--cases", metavar="GLOB",
+                                        help="Read only the cases whose id matches, e.g. 'stability-*-N10'; "
+                                        "every figure is drawn from those."),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes drawing the figures."),
 ) -> None:
     """Regenerate the paper's figures, per-case plots and the stability table from the MCAP logs."""
     plot_results = _plotting()
     from quadstudy.analysis.stability import verdict_counts
 
+    groups = [group.strip() for group in only.split(",") if group.strip()] if only is not None else None
     try:
-        reports = plot_results(results, out, fmt)
+        with _figure_progress() as progress:
+            reports = plot_results(results, out, fmt, only=groups, cases=cases, jobs=jobs, progress=progress)
     except ValueError as error:
         _fail([str(error)])
     for report in reports:
@@ -298,6 +308,28 @@ def plot(
         counts = ", ".join(f"{n} {verdict}" for verdict, n in verdict_counts(report.stability_rows).items())
         typer.echo(f"{report.folder.name}: {len(report.written)} files -> {report.out_dir}"
                    + (f"; stability of {len(report.stability_rows)} MPC cases: {counts}" if counts else ""))
+
+
+@contextlib.contextmanager
+def _figure_progress():
+    """A progress callback (done, total) drawing a bar on a terminal's stderr; None elsewhere."""
+    import sys
+
+    if not sys.stderr.isatty():
+        yield None
+        return
+    bars = []
+
+    def progress(done: int, total: int) -> None:
+        if not bars:
+            bars.append(typer.progressbar(length=total, label="figures", file=sys.stderr).__enter__())
+        bars[0].update(done - bars[0].pos)
+
+    try:
+        yield progress
+    finally:
+        if bars:
+            bars[0].__exit__(None, None, None)
 
 
 @command

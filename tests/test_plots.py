@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 import subprocess
 import sys
 from importlib.resources import files
@@ -18,6 +19,7 @@ pytest.importorskip("matplotlib")
 from matplotlib.lines import Line2D  # noqa: E402
 from typer.testing import CliRunner  # noqa: E402
 
+from quadstudy.analysis import metrics  # noqa: E402
 from quadstudy.analysis.stability import read_case  # noqa: E402
 from quadstudy.cli import app  # noqa: E402
 from quadstudy.plots import figures, paper, plot_folder  # noqa: E402
@@ -127,10 +129,16 @@ def test_inputs_and_bound_come_from_the_log_and_the_case_definition(results, cas
     bounds = [line for line in ax.get_lines() if line.get_linestyle() == ":"]
     assert sorted(line.get_ydata()[0] for line in bounds) == pytest.approx([-bound, bound])
     drawn = [line for line in ax.get_lines() if line.get_label().startswith("F")]
-    for line in drawn:  # a line per group of identical rotors; each equals every rotor it names
-        for rotor in line.get_label().split(" = "):
-            np.testing.assert_array_equal(line.get_ydata(), log.topics["/input"][rotor])
-    assert sum(len(line.get_label().split(" = ")) for line in drawn) == 4
+    named = []
+    for line in drawn:  # a line per group of rotors: the first one's series, the others equal or within the label's d
+        names, _, within = line.get_label().partition("\n(within ")
+        rotors = names.split(" ≈ " if within else " = ")
+        np.testing.assert_array_equal(line.get_ydata(), log.topics["/input"][rotors[0]])
+        for rotor in rotors[1:]:
+            spread = np.abs(line.get_ydata() - log.topics["/input"][rotor]).max()
+            assert spread <= 1.5 * float(within.removesuffix(" N)")) if within else spread == 0.0
+        named += rotors
+    assert sorted(named) == ["F1", "F2", "F3", "F4"]
     styles = {line.get_drawstyle() for line in drawn}
     assert styles == ({"default"} if case == "step_response-pid" else {"steps-post"})  # continuous PID vs held
 
@@ -305,3 +313,77 @@ def test_foxglove_layout_is_shipped_and_every_path_is_a_logged_field():
             topic, _, field = value.partition(".")
             assert topic in TOPIC_SCHEMAS, (panel, value)
             assert not field or field in TOPIC_SCHEMAS[topic]["properties"], (panel, value)
+
+
+def test_cli_plot_draws_only_the_groups_and_cases_asked_for_with_workers(results, tmp_path):
+    out = tmp_path / "some"
+    result = CliRunner().invoke(app, ["plot", "--results", str(results), "--out", str(out), "--only", "cases",
+                                      "--cases", "stability-dare-*", "--jobs", "2"])
+    assert result.exit_code == 0, result.output
+    written = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
+    assert written == [f"cases/stability-dare-N{n}_{kind}.png" for n in (10, 3) for kind in ("inputs", "tracking", "vstar")]
+    paper_only = CliRunner().invoke(app, ["plot", "--results", str(results), "--out", str(tmp_path / "paper"),
+                                          "--only", "paper,stability", "--cases", "step_response-*"])
+    assert paper_only.exit_code == 0, paper_only.output
+    assert sorted(p.name for p in (tmp_path / "paper").iterdir()) == [
+        "fig04_step_pid_altitude.png", "fig04_step_pid_inputs.png", "fig06_step_mpc_altitude.png",
+        "fig06_step_mpc_inputs.png", "stability.csv", "stability.md", "stability_overview.png"]
+    for bad, message in ((["--only", "tables"], "--only: tables is not one of paper, cases, stability"),
+                         (["--cases", "nothing-*"], "--cases: no case log with samples matches 'nothing-*'")):
+        refused = CliRunner().invoke(app, ["plot", "--results", str(results), "--out", str(tmp_path / "x"), *bad])
+        assert refused.exit_code == 2 and message in refused.output, refused.output
+
+
+def test_step_metrics_are_marked_on_the_step_curve(results):
+    record = read_case(results / "step_response-mpc.mcap")
+    (ax,) = figures.tracking_figure(record, outputs=("z",)).axes
+    traj = record.trajectory
+    z = traj.outputs[:, 2]
+    info = metrics.step_info(traj.time, z, y_initial=0.0)
+    low, high = metrics.rise_interval(traj.time, z, y_initial=0.0)
+    spans = {patch.get_label(): patch for patch in ax.patches}
+    (rise,) = [p for label, p in spans.items() if label.startswith("rise 10-90 %")]
+    np.testing.assert_allclose([rise.get_x(), rise.get_x() + rise.get_width()], [low, high])
+    (band,) = [p for label, p in spans.items() if label.startswith("±2 % band")]
+    np.testing.assert_allclose([band.get_y(), band.get_y() + band.get_height()],
+                               [z[-1] - 0.02 * abs(z[-1]), z[-1] + 0.02 * abs(z[-1])])
+    peak = line_by_label(ax, "peak")
+    assert (peak.get_xdata()[0], peak.get_ydata()[0]) == (info.peak_time_s, z.max())
+    np.testing.assert_array_equal(line_by_label(ax, "MPC").get_ydata(), z)
+
+
+def test_disturbance_windows_are_shaded_on_every_per_case_figure(results):
+    record = read_case(results / "disturbance-d1.mcap")
+    acting = np.any(record.trajectory.disturbance != 0.0, axis=1)
+    for figure in (figures.tracking_figure(record), figures.inputs_figure([record]), figures.case_vstar_figure(record)):
+        for ax in figure.axes:
+            shaded = [p for p in ax.patches if p.get_facecolor()[:3] == pytest.approx((0.6, 0.6, 0.6))]
+            assert len(shaded) == acting.sum()
+            assert min(p.get_x() for p in shaded) == record.trajectory.time[acting][0]
+
+
+def test_xy_view_draws_the_logged_plane_path_and_only_for_moving_references(results):
+    hover = read_case(results / "stability-dare-N10.mcap")
+    assert not figures.moves_in_plane(hover)
+    moving = replace(hover, trajectory=replace(hover.trajectory, reference=hover.trajectory.reference + np.column_stack(
+        [hover.trajectory.time, np.sin(hover.trajectory.time), 0 * hover.trajectory.time, 0 * hover.trajectory.time])))
+    assert figures.moves_in_plane(moving)
+    (ax,) = figures.xy_figure(moving).axes
+    np.testing.assert_array_equal(line_by_label(ax, "MPC").get_xydata(), moving.trajectory.outputs[:, :2])
+    np.testing.assert_array_equal(line_by_label(ax, "reference").get_xydata(), moving.trajectory.reference[:, :2])
+
+
+def test_horizon_sweep_rmse_panel_is_the_rmse_of_each_case(results):
+    records = {r.id: r for r in (read_case(p) for p in sorted(results.glob("*.mcap")))}
+    sweep = [records["stability-dare-N3"], records["stability-dare-N10"]]
+    figure = figures.horizon_sweep_figure(sweep, "sweep", t_max=1.0)
+    summary = figure.axes[3]
+    for i, name in enumerate("xyz"):
+        line = line_by_label(summary, f"RMSE {name}")
+        expected = [metrics.rmse(r.trajectory.outputs[r.trajectory.time <= 1.0 + 1e-9, i],
+                                 r.trajectory.reference[r.trajectory.time <= 1.0 + 1e-9, i]) for r in sweep]
+        np.testing.assert_array_equal(line.get_xdata(), [3, 10])
+        np.testing.assert_allclose(line.get_ydata(), expected)
+    styles = [(line_by_label(figure.axes[0], f"N = {n}").get_color(), line_by_label(figure.axes[0], f"N = {n}").get_linestyle())
+              for n in (3, 10)]
+    assert styles[0][0] != styles[1][0] and styles[0][1] != styles[1][1]

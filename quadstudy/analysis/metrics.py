@@ -67,12 +67,29 @@ def _first_reach(t: np.ndarray, e: np.ndarray, level: float) -> float:
     return float(t[i - 1] + (level - e[i - 1]) / (e[i] - e[i - 1]) * (t[i] - t[i - 1]))
 
 
+SETTLING_THRESHOLD = 0.02  # step_info's settling band, a fraction of |y_final - y_initial|
+RISE_LIMITS = (0.1, 0.9)  # step_info's rise levels, fractions of the step
+
+
+def rise_interval(t: np.ndarray, y: np.ndarray, y_initial: float = 0.0,
+                  rise_limits: tuple[float, float] = RISE_LIMITS) -> tuple[float, float]:
+    """(t_lo, t_hi) s: the first times the normalised response (``step_info``) reaches
+    rise_limits[0] and rise_limits[1]; rise_time_s = t_hi - t_lo. NaN where never reached or
+    without a step (y[-1] == y_initial)."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    step = y[-1] - y_initial if y.size else 0.0
+    if step == 0 or not np.isfinite(step):
+        return float("nan"), float("nan")
+    e = (y - y_initial) / step
+    return _first_reach(t, e, rise_limits[0]), _first_reach(t, e, rise_limits[1])
+
+
 def step_info(
     t: np.ndarray,
     y: np.ndarray,
     y_initial: float = 0.0,
-    settling_threshold: float = 0.02,
-    rise_limits: tuple[float, float] = (0.1, 0.9),
+    settling_threshold: float = SETTLING_THRESHOLD,
+    rise_limits: tuple[float, float] = RISE_LIMITS,
 ) -> StepInfo:
     """Step characteristics of sampled data, MATLAB ``stepinfo(y, t)`` semantics (SPEC section 5).
 
@@ -112,7 +129,8 @@ def step_info(
     if step == 0 or not np.isfinite(step):
         return StepInfo(nan, nan, nan, nan, peak, peak_time)
     e = (y - y_initial) / step
-    rise = _first_reach(t, e, rise_limits[1]) - _first_reach(t, e, rise_limits[0])
+    low, high = rise_interval(t, y, y_initial, rise_limits)
+    rise = high - low
     outside = np.flatnonzero(np.abs(e - 1.0) > settling_threshold)
     if outside.size == 0:
         settling = float(t[0])

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -109,13 +110,16 @@ def read_case(path: Path) -> CaseRecord:
     return CaseRecord(Path(path), spec, to_trajectory(log))
 
 
-def read_results(folder: Path) -> tuple[list[CaseRecord], list[str]]:
+def read_results(folder: Path, select: Callable[[str], bool] | None = None) -> tuple[list[CaseRecord], list[str]]:
     """The case logs (``*.mcap``) of one study folder, sorted by file name, and a message per log
     left out: unreadable, or not a case of the last run when the folder has its ``summary.csv`` (a
-    log of a case since removed from the study stays in the folder; it is not the study's result)."""
+    log of a case since removed from the study stays in the folder; it is not the study's result).
+    select: read only the logs whose case id (file stem) it accepts (the others, silently, not)."""
     records, problems = [], []
     last_run = _summary_case_ids(Path(folder) / SUMMARY_FILE)
     for path in sorted(Path(folder).glob("*.mcap")):
+        if select is not None and not select(path.stem):
+            continue
         if last_run is not None and path.stem not in last_run:
             problems.append(f"{path.name}: not a case of the last run ({SUMMARY_FILE}), left out")
             continue

@@ -19,7 +19,6 @@ from quadstudy.analysis.stability import (
     stability_row,
     vstar_increase_steps,
 )
-from quadstudy.analysis.summary import step_columns
 from quadstudy.plots.style import (
     AXIS_LABELS,
     BOUND,
@@ -30,6 +29,7 @@ from quadstudy.plots.style import (
     TERMINAL_COLORS,
     TIME_LABEL,
     VERDICT_COLORS,
+    fixed_layout,
     new_figure,
     styled,
 )
@@ -104,11 +104,30 @@ def _reference(ax: Axes, record: CaseRecord, column: int, t_max: float | None = 
     return ax.plot(time[keep], record.trajectory.reference[keep, column], label=label, zorder=4, **REFERENCE)[0]
 
 
-def _time_rows(rows: int, height: float = ROW_HEIGHT, width: float = WIDTH) -> tuple[Figure, list[Axes]]:
-    figure = new_figure(width, 0.9 + height * rows)
+def _time_rows(rows: int, height: float = ROW_HEIGHT, width: float = WIDTH, *, title_lines: int = 1,
+               right: float = 0.3, bottom: float = 0.5, gap: float = 0.45,
+               row_title_lines: int = 1) -> tuple[Figure, list[Axes]]:
+    """``rows`` axes sharing the time axis, placed by ``fixed_layout`` (margins in inches; room
+    above the first row for the figure's title and the row's own title of ``row_title_lines``)."""
+    top = 0.2 + 0.2 * title_lines + 0.16 * row_title_lines
+    figure = new_figure(width, top + bottom + height * rows + gap * (rows - 1), fixed=True)
     axes = list(np.atleast_1d(figure.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]))
+    fixed_layout(figure, rows, right=right, top=top, bottom=bottom, gap=gap)
     axes[-1].set_xlabel(TIME_LABEL)
     return figure, axes
+
+
+def _title_lines(title: str, records: list[CaseRecord]) -> int:
+    """How many lines ``_title`` writes."""
+    return title.count("\n") + 1 + sum(r.trajectory.status != "ok" for r in records)
+
+
+def _shade_disturbance(axes: list[Axes], record: CaseRecord) -> None:
+    """Shade, on every axis, the held intervals in which the case's external force acts."""
+    traj = record.trajectory
+    acting = np.any(traj.disturbance != 0.0, axis=1)
+    for i, ax in enumerate(axes):
+        _shade(ax, traj.time, acting, label="force acting" if i == 0 else None)
 
 
 def _legend(ax: Axes) -> None:
@@ -130,10 +149,20 @@ def _note(ax: Axes, text: str) -> None:
     ax.set_title(text, loc="right", fontsize=8, color="0.25")
 
 
-def _shared_legend(figure: Figure, ax: Axes) -> None:
-    """One legend for every row, under the time axis (the rows share what their lines mean)."""
-    handles, labels = ax.get_legend_handles_labels()
-    figure.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 5))
+def _shared_legend(figure: Figure, axes: list[Axes], columns: int = 3) -> None:
+    """One legend for every row (each label once), under the time axis; the figure's bottom margin
+    (``legend_rows``) leaves it the room."""
+    entries: dict[str, object] = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    figure.legend(list(entries.values()), list(entries), loc="lower center", bbox_to_anchor=(0.5, 0.0),
+                  ncol=min(len(entries), columns), frameon=False)
+
+
+def _legend_bottom(labels: int, columns: int = 3) -> float:
+    """The bottom margin (in) for the time label and a shared legend of ``labels`` entries."""
+    return 0.55 + 0.2 * -(-labels // columns)
 
 
 def _title(figure: Figure, title: str, records: list[CaseRecord]) -> None:
@@ -142,12 +171,27 @@ def _title(figure: Figure, title: str, records: list[CaseRecord]) -> None:
     figure.suptitle("\n".join([title, *reasons]))
 
 
-def _step_note(record: CaseRecord) -> str:
-    columns = step_columns(record.spec, record.trajectory)
-    if np.isnan(columns["rise_time_s"]):
-        return ""
-    return (f"rise {columns['rise_time_s']:.3f} s, settling {columns['settling_time_s']:.3f} s, "
-            f"overshoot {columns['overshoot_pct']:.2f} %")
+def _mark_step(ax: Axes, record: CaseRecord, column: int) -> bool:
+    """On the stepped output, the summary's step metrics (``metrics.step_info``): the rise interval
+    shaded, the settling band around the final value with the settling time, the peak marked, each
+    with its number in the legend. False when the response has no step metrics."""
+    traj, start = record.trajectory, record.spec.reference.initial[column]
+    y = traj.outputs[:, column]
+    info = metrics.step_info(traj.time, y, y_initial=start)
+    if np.isnan(info.rise_time_s):
+        return False
+    low, high = metrics.rise_interval(traj.time, y, y_initial=start)
+    band = metrics.SETTLING_THRESHOLD * abs(y[-1] - start)
+    levels = "-".join(f"{100 * level:g}" for level in metrics.RISE_LIMITS)
+    ax.axvspan(low, high, color="tab:green", alpha=0.15, linewidth=0,
+               label=f"rise {levels} %: {info.rise_time_s:.3f} s")
+    ax.axhspan(y[-1] - band, y[-1] + band, color="tab:purple", alpha=0.12, linewidth=0,
+               label=f"±{100 * metrics.SETTLING_THRESHOLD:g} % band, settled at {info.settling_time_s:.3f} s")
+    ax.axvline(info.settling_time_s, color="tab:purple", linestyle=":", linewidth=1.0)
+    k = int(np.argmax(np.abs(y)))
+    ax.plot(traj.time[k:k + 1], y[k:k + 1], "v", color="tab:red", markersize=6, zorder=5,
+            label=f"peak {info.peak:.4g} at {info.peak_time_s:.2f} s, overshoot {info.overshoot_pct:.2f} %")
+    return True
 
 
 # ---------------------------------------------------------------- per-case figures
@@ -157,11 +201,15 @@ def _step_note(record: CaseRecord) -> str:
 def tracking_figure(record: CaseRecord, outputs=OUTPUT_NAMES, title: str | None = None) -> Figure:
     """The outputs (x, y, z, psi by default) against their reference, one row each.
 
-    A step reference gets its step metrics, any other reference the RMSE of each row.
+    A step reference's stepped output gets its step metrics marked (``_mark_step``), every other
+    row its RMSE; the intervals in which an external force acts are shaded.
     """
-    figure, axes = _time_rows(len(outputs))
+    title = title or f"{record.id}: outputs and reference"
     traj = record.trajectory
     step_axis = record.spec.reference.axis if record.spec.reference.kind == "step" else None
+    acting = bool(np.any(traj.disturbance != 0.0))
+    labels = 2 + acting + (3 if step_axis in outputs else 0)
+    figure, axes = _time_rows(len(outputs), title_lines=_title_lines(title, [record]), bottom=_legend_bottom(labels))
     for ax, name in zip(axes, outputs):
         column = OUTPUT_INDEX[name]
         _series(ax, record, traj.outputs[:, column], case_label(record), color=SERIES_COLORS[0])
@@ -169,10 +217,11 @@ def tracking_figure(record: CaseRecord, outputs=OUTPUT_NAMES, title: str | None 
         ax.set_ylabel(AXIS_LABELS[name])
         _min_span(ax)
         unit = "rad" if name == "psi" else "m"
-        note = _step_note(record) if name == step_axis else ""
-        _note(ax, note or f"RMSE {metrics.rmse(traj.outputs[:, column], traj.reference[:, column]):.4g} {unit}")
-    _title(figure, title or f"{record.id}: outputs and reference", [record])
-    _shared_legend(figure, axes[0])
+        if not (name == step_axis and _mark_step(ax, record, column)):
+            _note(ax, f"RMSE {metrics.rmse(traj.outputs[:, column], traj.reference[:, column]):.4g} {unit}")
+    _shade_disturbance(axes, record)
+    _title(figure, title, [record])
+    _shared_legend(figure, axes)
     return figure
 
 
@@ -182,28 +231,42 @@ def inputs_figure(records: list[CaseRecord], title: str | None = None) -> Figure
 
     Held inputs (MPC, discrete PID) are drawn as steps over [t_k, t_k+1); the continuous PID's
     samples are joined by lines, its derivative kicks (impulses K_d dr at reference jumps, not part
-    of the sampled input) are stated in a note. Rotors with identical logged inputs are drawn once,
-    labelled together (F1 = F2 = F3 = F4).
+    of the sampled input) are stated in a note. Rotors whose logged inputs agree to ``SAME_INPUT``
+    are drawn once (the first one's series), labelled together: F1 = F2 = F3 = F4 when equal,
+    F1 ≈ F2 ≈ F3 ≈ F4 (within d N) when they differ by round-off, so the legend lists what is seen.
+    The intervals in which an external force acts are shaded.
     """
-    figure, axes = _time_rows(len(records), height=2.1)
-    for ax, record in zip(axes, records):
+    title = title or "Inputs"
+    notes = [_input_notes(record) for record in records]
+    figure, axes = _time_rows(len(records), height=2.1, title_lines=_title_lines(title, records), right=1.9,
+                              gap=0.35 + 0.16 * max(len(n) for n in notes), row_title_lines=len(notes[0]))
+    for ax, record, lines in zip(axes, records, notes):
         u, spec = record.trajectory.input, record.spec
-        held = spec.controller.kind == "mpc" or spec.controller.mode == "discrete"
-        for group, color in zip(_identical_columns(u), SERIES_COLORS):
-            label = " = ".join(INPUT_NAMES[i] for i in group)
-            _series(ax, record, u[:, group[0]], label, note=False, drawstyle="steps-post" if held else "default",
-                    color=color)
-        bound, source = input_bound(spec)
+        held = _held(record)
+        for group, color in zip(_matching_columns(u), SERIES_COLORS):
+            _series(ax, record, u[:, group[0]], _group_label(u, group), note=False,
+                    drawstyle="steps-post" if held else "default", color=color)
+        bound, _ = input_bound(spec)
         if bound is not None:
             ax.axhline(bound, label=f"bound ±{bound:.4g} N", **BOUND)
             ax.axhline(-bound, **BOUND)
-        notes = [f"bound: {source}"] + ([] if held else [_kick_note(record)])
         ax.set_ylabel("rotor thrust\nfrom hover (N)")
-        ax.set_title("\n".join([case_label(record) + _diverged_note(record), *(n for n in notes if n)]),
-                     loc="left", fontsize=8.5)
+        ax.set_title("\n".join(lines), loc="left", fontsize=8.5)
+        _shade_disturbance([ax], record)
         _legend(ax)
-    _title(figure, title or "Inputs", records)
+    _title(figure, title, records)
     return figure
+
+
+def _held(record: CaseRecord) -> bool:
+    """The input is held over [t_k, t_k+1) (MPC, discrete PID), so it is drawn as steps."""
+    return record.spec.controller.kind == "mpc" or record.spec.controller.mode == "discrete"
+
+
+def _input_notes(record: CaseRecord) -> list[str]:
+    """The title lines of a case's inputs row: the case, where its bound comes from, PID kicks."""
+    notes = [f"bound: {input_bound(record.spec)[1]}"] + ([] if _held(record) else [_kick_note(record)])
+    return [case_label(record) + _diverged_note(record), *(n for n in notes if n)]
 
 
 def _kick_note(record: CaseRecord) -> str:
@@ -223,16 +286,29 @@ def _kick_note(record: CaseRecord) -> str:
     return f"{what} K_d Δr = {kicks[k]:.3g} N s per rotor at t = {record.trajectory.time[k]:.1f} s"
 
 
-def _identical_columns(u: np.ndarray) -> list[list[int]]:
+SAME_INPUT = 1e-9  # N: rotor inputs closer than this at every sample are drawn as one line
+
+
+def _matching_columns(u: np.ndarray) -> list[list[int]]:
+    """Groups of the columns of (K, 4) ``u`` within ``SAME_INPUT`` of the group's first column."""
     groups: list[list[int]] = []
     for i in range(u.shape[1]):
         for group in groups:
-            if np.array_equal(u[:, group[0]], u[:, i]):
+            if np.all(np.abs(u[:, group[0]] - u[:, i]) <= SAME_INPUT):
                 group.append(i)
                 break
         else:
             groups.append([i])
     return groups
+
+
+def _group_label(u: np.ndarray, group: list[int]) -> str:
+    """'F1 = F2' for identical series, 'F1 ≈ F2 (within d N)' for series apart by round-off."""
+    names = [INPUT_NAMES[i] for i in group]
+    spread = float(max(np.abs(u[:, group[0]] - u[:, i]).max(initial=0.0) for i in group))
+    if spread == 0.0:
+        return " = ".join(names)
+    return " ≈ ".join(names) + f"\n(within {spread:.0e} N)"
 
 
 VSTAR_MARKERS = "▲ V* increased, ○ QP without solution (no V*; drawn at the last V*)"
@@ -270,8 +346,11 @@ def vstar_figure(panels: dict[str, list[tuple[CaseRecord, str, str]]], title: st
     """V*(k) over time: one panel per entry of ``panels`` (title -> [(record, label, colour)]),
     laid out in ``columns``; a triangle marks every k where V* rose above V*(k-1)."""
     rows = -(-len(panels) // columns)
-    figure = new_figure(WIDTH if columns == 1 else 4.4 * columns, 0.9 + 2.6 * rows)
+    single = len(panels) == 1
+    figure = new_figure(WIDTH if columns == 1 else 4.4 * columns, 0.9 + 2.6 * rows, fixed=single)
     axes = figure.subplots(rows, columns, squeeze=False, sharex=True)
+    if single:
+        fixed_layout(figure, 1, top=0.25 + 0.2 * (title.count("\n") + 1) + 0.25)
     for ax, (panel_title, lines) in zip(axes.flat, panels.items()):
         _vstar_panel(ax, lines)
         ax.set_title(panel_title, loc="left")
@@ -286,8 +365,38 @@ def vstar_figure(panels: dict[str, list[tuple[CaseRecord, str, str]]], title: st
 def case_vstar_figure(record: CaseRecord) -> Figure:
     """One MPC case's V*(k)."""
     panel = f"reference: {reference_description(record)}"
-    return vstar_figure({panel: [(record, case_label(record), SERIES_COLORS[0])]},
-                        f"{record.id}: optimal cost V*(k)\n{VSTAR_MARKERS}")
+    figure = vstar_figure({panel: [(record, case_label(record), SERIES_COLORS[0])]},
+                          f"{record.id}: optimal cost V*(k)\n{VSTAR_MARKERS}")
+    _shade_disturbance(figure.axes, record)
+    return figure
+
+
+@styled
+def xy_figure(record: CaseRecord, title: str | None = None) -> Figure:
+    """The path seen from above: the flown (x, y) against the reference's, equal scales, the start
+    and the end marked."""
+    figure = new_figure(6.2, 5.6, fixed=True)
+    ax = figure.add_subplot()
+    fixed_layout(figure, 1, left=0.85, right=0.3, top=0.6, bottom=0.55)
+    position, reference = record.trajectory.outputs[:, :2], record.trajectory.reference[:, :2]
+    ax.plot(*reference.T, label="reference", zorder=4, **REFERENCE)
+    ax.plot(*position.T, label=case_label(record) + _diverged_note(record), color=SERIES_COLORS[0])
+    ax.plot(*position[:1].T, "o", color="black", markersize=4, label="start")
+    ax.plot(*position[-1:].T, "s", color=SERIES_COLORS[0], markersize=4, label="end")
+    if record.trajectory.status == "diverged":
+        ax.plot(*position[-1:].T, **DIVERGED_MARKER)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel(AXIS_LABELS["x"])
+    ax.set_ylabel(AXIS_LABELS["y"])
+    ax.legend(loc="best")
+    _title(figure, title or f"{record.id}: path in the x-y plane", [record])
+    return figure
+
+
+def moves_in_plane(record: CaseRecord, span: float = 1e-6) -> bool:
+    """The reference moves in both x and y (by more than ``span`` m): an x-y view says something."""
+    reference = record.trajectory.reference[:, :2]
+    return bool(len(reference) and np.all(np.ptp(reference, axis=0) > span))
 
 
 # ---------------------------------------------------------------- paper figures
@@ -361,32 +470,66 @@ def _shade(ax: Axes, time: np.ndarray, acting: np.ndarray, label: str | None = N
 
 @styled
 def horizon_sweep_figure(records: list[CaseRecord], title: str, t_max: float | None = None) -> Figure:
-    """Position x, y, z of MPC cases that differ only in N, against the reference (up to ``t_max``).
+    """Position x, y, z of MPC cases that differ only in N, against the reference (up to ``t_max``),
+    each N its own colour and dash; below, the RMSE of x, y, z and of the 3-D position against N
+    over the same time window (hollow markers: a case that diverged, over its logged samples).
     A case from another study than most of them is named in its legend entry."""
     records = sorted(records, key=lambda r: r.horizon)
-    figure, axes = _time_rows(3, height=2.2)
-    colors = _horizon_palette([r.horizon for r in records])
+    figure = new_figure(WIDTH, 1.1 + 2.0 * 3 + 0.4 + 2.3, fixed=True)
+    grid = figure.add_gridspec(5, 1, height_ratios=[1, 1, 1, 0.2, 1.15], hspace=0.16)
+    axes = [figure.add_subplot(grid[0])]
+    axes += [figure.add_subplot(grid[i], sharex=axes[0]) for i in (1, 2)]
+    summary = figure.add_subplot(grid[4])
+    fixed_layout(figure, 1, right=1.75, top=0.55, bottom=0.55)
+    styles = _horizon_styles([r.horizon for r in records])
     studies = [r.spec.study for r in records]
     study = max(studies, key=studies.count)
     for ax, name in zip(axes, "xyz"):
         for record in records:
             label = f"N = {record.horizon}" + ("" if record.spec.study == study else f" ({record.id})")
             _series(ax, record, record.trajectory.outputs[:, OUTPUT_INDEX[name]], label,
-                    t_max=t_max, color=colors[record.horizon], linewidth=1.2)
+                    t_max=t_max, linewidth=1.3, **styles[record.horizon])
         _reference(ax, records[0], OUTPUT_INDEX[name], t_max=t_max)
         ax.set_ylabel(AXIS_LABELS[name])
+    for ax in axes[:2]:
+        ax.tick_params(labelbottom=False)
+    axes[2].set_xlabel(TIME_LABEL)
+    _legend(axes[0])
+    _rmse_panel(summary, records, t_max)
     figure.suptitle(title)
-    _shared_legend(figure, axes[0])
     return figure
 
 
-def _horizon_palette(horizons: list[int]) -> dict[int, tuple]:
-    """Sequential colours by N (viridis: short horizons dark, long ones yellow)."""
-    from matplotlib import colormaps
-
-    cmap = colormaps["viridis"]
+def _horizon_styles(horizons: list[int]) -> dict[int, dict]:
+    """A qualitative colour and, alternately, a solid or dash-dot line per N (neighbours differ in both)."""
+    palette = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink",
+               "tab:olive", "tab:cyan", "tab:gray")
     ordered = sorted(set(horizons))
-    return {n: cmap(0.9 * i / max(len(ordered) - 1, 1)) for i, n in enumerate(ordered)}
+    return {n: {"color": palette[i % len(palette)], "linestyle": "-" if i % 2 == 0 else "-."}
+            for i, n in enumerate(ordered)}
+
+
+def _rmse_panel(ax: Axes, records: list[CaseRecord], t_max: float | None) -> None:
+    """RMSE (m) of x, y, z and of the position error norm against N, over t <= t_max."""
+    horizons = [r.horizon for r in records]
+    window = [r.trajectory.time <= t_max + 1e-9 if t_max is not None else slice(None) for r in records]
+    flown = [(r.trajectory.outputs[keep, :3], r.trajectory.reference[keep, :3]) for r, keep in zip(records, window)]
+    diverged = np.array([r.trajectory.status == "diverged" for r in records])
+    series = {name: [metrics.rmse(y[:, i], ref[:, i]) for y, ref in flown] for i, name in enumerate("xyz")}
+    series["position"] = [float(np.sqrt(np.mean(np.sum((y - ref) ** 2, axis=1)))) for y, ref in flown]
+    for (name, values), color in zip(series.items(), SERIES_COLORS):
+        values = np.array(values)
+        style = {"color": "black" if name == "position" else color, "linewidth": 1.8 if name == "position" else 1.1}
+        ax.plot(horizons, values, "-", label=f"RMSE {name}", **style)
+        ax.plot(np.array(horizons)[~diverged], values[~diverged], "o", markersize=4, color=style["color"])
+        ax.plot(np.array(horizons)[diverged], values[diverged], "o", markersize=5, markerfacecolor="none",
+                color=style["color"])
+    ax.set_xticks(sorted(set(horizons)))
+    ax.set_xlabel("horizon N")
+    ax.set_ylabel("RMSE (m)")
+    window_text = "whole run" if t_max is None else f"t ≤ {t_max:g} s"
+    ax.set_title(f"tracking error against N ({window_text})", loc="left", fontsize=9)
+    _legend(ax)
 
 
 @styled

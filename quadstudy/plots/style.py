@@ -6,6 +6,7 @@ touches matplotlib's global backend or figure manager and a figure is freed when
 
 from __future__ import annotations
 
+import contextlib
 import functools
 from pathlib import Path
 
@@ -57,22 +58,56 @@ TIME_LABEL = "time t (s)"
 AXIS_LABELS = {"x": "x (m)", "y": "y (m)", "z": "altitude z (m)", "psi": "yaw ψ (rad)"}
 
 
+_APPLIED: list = []  # the rc_context ``apply`` entered, while it holds
+
+
+def apply() -> None:
+    """Put ``RC`` in force until ``restore``: a plot run styles once, not once per figure (entering
+    an rc_context copies every rc value)."""
+    if not _APPLIED:
+        context = matplotlib.rc_context(RC)
+        context.__enter__()
+        _APPLIED.append(context)
+
+
+def restore() -> None:
+    """Undo ``apply``."""
+    if _APPLIED:
+        _APPLIED.pop().__exit__(None, None, None)
+
+
+def _styling():
+    return contextlib.nullcontext() if _APPLIED else matplotlib.rc_context(RC)
+
+
 def styled(build):
     """Run a figure builder under ``RC`` (rc values are read when artists are created)."""
 
     @functools.wraps(build)
     def wrapper(*args, **kwargs):
-        with matplotlib.rc_context(RC):
+        with _styling():
             return build(*args, **kwargs)
 
     return wrapper
 
 
-def new_figure(width: float, height: float) -> Figure:
-    """A figure of ``width`` x ``height`` inches on an Agg canvas."""
-    figure = Figure(figsize=(width, height))
+def new_figure(width: float, height: float, fixed: bool = False) -> Figure:
+    """A figure of ``width`` x ``height`` inches on an Agg canvas; constrained layout, or none when
+    ``fixed`` (the caller places its axes with ``fixed_layout``)."""
+    figure = Figure(figsize=(width, height), layout="none" if fixed else None)
     FigureCanvasAgg(figure)
     return figure
+
+
+def fixed_layout(figure: Figure, rows: int, *, left: float = 0.95, right: float = 0.3, top: float = 0.55,
+                 bottom: float = 0.5, gap: float = 0.45) -> None:
+    """Margins and the gap between ``rows`` stacked axes, in inches, without a layout engine: a
+    constrained layout draws a figure twice when it is saved, which doubled the cost of the
+    per-case figures."""
+    width, height = figure.get_size_inches()
+    axes_height = (height - top - bottom - gap * (rows - 1)) / rows
+    figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height,
+                           top=1 - top / height, hspace=gap / axes_height)
 
 
 def save(figure: Figure, path: Path) -> Path:
@@ -81,6 +116,6 @@ def save(figure: Figure, path: Path) -> Path:
     fmt = path.suffix.lstrip(".")
     metadata = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}.get(fmt)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with matplotlib.rc_context(RC), atomic_file(path) as stream:
+    with _styling(), atomic_file(path) as stream:
         figure.savefig(stream, format=fmt, metadata=metadata)
     return path
