@@ -24,6 +24,11 @@ def test_rows_have_the_issue_keys_and_an_exact_answer(backend, mass):
     if mass == 2.0:  # the light quadcopter saturates its rotors: the QP runs, its cold solve apart
         assert row["qp_share"] > 0.2 and row["first_solve_us"] > 0
         assert 0 < row["qp_median_us"] <= row["qp_p99_us"] <= row["max_us"]
+    if mass == 2.0 and backend == "proxsuite":  # the same QPs replayed into the bare solver
+        assert row["raw_qp_median_us"] > 0
+        assert row["qp_overhead"] == pytest.approx(row["qp_median_us"] / row["raw_qp_median_us"])
+    if backend == "proxsuite-sparse":
+        assert row["raw_qp_median_us"] is None and row["qp_overhead"] is None
     assert format_table([row]).count("\n") == 3
 
 
@@ -48,7 +53,7 @@ def test_cli_bench_rejects_bad_options(args, message):
 
 
 def test_repeated_rows_are_medians_of_the_runs(monkeypatch):
-    import quadstudy.run.bench as bench
+    from quadstudy.run import bench
 
     runs = iter([dict(run_one("proxsuite", 4, steps=10), median_us=value, p99_us=10 * value) for value in (3.0, 1.0, 2.0)])
     monkeypatch.setattr(bench, "run_one", lambda *args: next(runs))
@@ -69,3 +74,38 @@ def test_trajectory_rows_time_the_trajectory_mpc_on_the_nonlinear_plant():
     assert row["status"] == "ok" and row["steps"] == 10 and row["max_dev"] is None
     assert row["median_us"] > row["floor_median_us"] > 0
     assert "| proxsuite-trajectory | 5 |" in format_table([row]) and "| - |" in format_table([row])
+
+
+@pytest.mark.parametrize("backend", ["daqp", "proxsuite"])
+def test_replay_rebuilds_the_qps_the_run_solved(backend):
+    """The raw replay's QPs, rebuilt from the logged states, are the run's to the bit; the raw solver
+    solves them (no error on any)."""
+    import numpy as np
+
+    from quadstudy.run.bench import bench_case
+    from quadstudy.run.replay import raw_solve_times
+    from quadstudy.run.simulate import simulate
+
+    case = bench_case(backend, 5, 30, 2.0)
+    controller, seen = case.controller.build(), []
+    start = controller.start
+
+    def spying_start(*args):
+        start(*args)
+        solve = controller.backend.solve
+
+        def spy(g, lower, upper, *rest, **options):
+            seen.append((g.copy(), lower.copy(), upper.copy()))
+            return solve(g, lower, upper, *rest, **options)
+
+        controller.backend.solve = spy
+
+    controller.start = spying_start
+    trajectory = simulate(case, controller)
+    steps = np.flatnonzero(trajectory.qp_solved)
+    assert len(steps) == len(seen) > 5
+    for k, solved in zip(steps, seen):
+        for rebuilt, original in zip(controller.qp_vectors(k, trajectory.state[k]), solved):
+            np.testing.assert_array_equal(rebuilt, original)
+    times = raw_solve_times(backend, controller.qp, case.controller.solver_settings, seen)
+    assert times.shape == (len(seen),) and np.all(times > 0)

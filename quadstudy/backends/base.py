@@ -57,7 +57,9 @@ class QPStructure:
 @dataclass
 class QPResult:
     """One solve. z: (n,) primal solution (valid when status in ``USABLE``). iterations: solver's.
-    duals: (m,) multipliers of the general rows (> 0 at an upper bound, < 0 at a lower one) or None."""
+    duals: (m,) multipliers of the general rows (> 0 at an upper bound, < 0 at a lower one) or None.
+    The arrays are the caller's: the backend does not write to them later (the controller keeps them
+    as its plan)."""
 
     z: np.ndarray
     status: str

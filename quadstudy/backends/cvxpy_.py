@@ -85,7 +85,7 @@ class CvxpyBackend(Backend):
         except (cp.error.SolverError, ArithmeticError, TypeError, ValueError):
             return QPResult(np.zeros(self.structure.n), SOLVER_ERROR, 0)
         status = STATUS_MAP.get(self.problem.status, SOLVER_ERROR)
-        z = self._z.value if self._z.value is not None else np.zeros(self.structure.n)
+        z = self._z.value.copy() if self._z.value is not None else np.zeros(self.structure.n)
         duals = None
         if status in (OPTIMAL, INACCURATE) and self._polisher is not None:
             polished = self._polisher(g, lower, upper, lb, ub, z)

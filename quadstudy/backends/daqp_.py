@@ -47,7 +47,8 @@ class DaqpBackend(Backend):
         self._simple = n if structure.box else 0
         size = self._simple + m
         self._upper, self._lower = np.zeros(size), np.zeros(size)
-        self._sense = np.zeros(size, dtype=np.int32)
+        self._sense, self._cold = np.zeros(size, dtype=np.int32), np.zeros(size, dtype=np.int32)
+        self._row_sense = self._sense[self._simple:]  # the general rows' part (the box rows start free)
         self._model = daqp.Model()
         known = self._model.settings
         unknown = set(self.settings) - set(known)
@@ -59,25 +60,33 @@ class DaqpBackend(Backend):
 
     def solve(self, g, lower, upper, lb, ub, warm_start=None) -> QPResult:
         simple = self._simple
-        if simple:
-            self._lower[:simple], self._upper[:simple] = lb, ub
-        self._lower[simple:], self._upper[simple:] = lower, upper
-        update = {"f": g, "bupper": self._upper, "blower": self._lower}
-        if self.warm_start == "shifted":
-            self._sense[:] = 0
-            if warm_start is not None and warm_start[1] is not None:
-                duals = warm_start[1]
-                self._sense[simple:][duals > 0] = _ACTIVE
-                self._sense[simple:][duals < 0] = _ACTIVE | _LOWER
-            update["sense"] = self._sense
+        if simple:  # DAQP's simple bounds (the box) come first
+            low, high = self._lower, self._upper
+            low[:simple], high[:simple], low[simple:], high[simple:] = lb, ub, lower, upper
+        else:  # DAQP keeps a pointer to the arrays (until the next update), no copy
+            low, high = lower, upper
         try:
-            self._model.update(**update)
+            if self.warm_start == "shifted":
+                self._model.update(f=g, bupper=high, blower=low, sense=self._warm_sense(warm_start))
+            else:
+                self._model.update(f=g, bupper=high, blower=low)
             z, _, flag, info = self._model.solve()
         except (RuntimeError, ValueError):
             return QPResult(np.zeros(self.structure.n), SOLVER_ERROR, 0)
-        status = STATUS_MAP.get(int(flag), SOLVER_ERROR)
-        duals = np.asarray(info["lam"])[simple:] if status == OPTIMAL else None
-        return QPResult(np.asarray(z), status, int(info["iterations"]), duals)
+        status = STATUS_MAP.get(flag, SOLVER_ERROR)
+        duals = (info["lam"][simple:] if simple else info["lam"]) if status == OPTIMAL else None
+        return QPResult(z, status, info["iterations"], duals)
+
+    def _warm_sense(self, warm_start) -> np.ndarray:
+        """DAQP's constraint senses for a warm start: the rows with a multiplier in the shifted plan
+        start active, at their upper bound (> 0) or lower one (< 0); all free without multipliers.
+        (DAQP copies the senses in ``update``: the array may be reused.)"""
+        if warm_start is None or warm_start[1] is None:
+            return self._cold
+        duals, rows = warm_start[1], self._row_sense
+        np.not_equal(duals, 0.0, out=rows)  # _ACTIVE = 1
+        rows[duals < 0] = _ACTIVE | _LOWER
+        return self._sense
 
     def effective_settings(self) -> dict:
         return {"solver": "DAQP", "warm_start": self.warm_start, **self._model.settings}

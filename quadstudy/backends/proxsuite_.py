@@ -110,7 +110,7 @@ class ProxsuiteBackend(Backend):
             return QPResult(np.zeros(self.structure.n), SOLVER_ERROR, 0)
         info, results = qp.results.info, qp.results
         status = STATUS_MAP.get(info.status, SOLVER_ERROR)
-        z, duals = results.x, results.z[: self.structure.m]
+        z, duals = results.x.copy(), results.z[: self.structure.m].copy()  # ProxQP's arrays change next solve
         if self.polish and np.all(np.isfinite(z)):
             polished = self._polisher(g, lower, upper, lb, ub, z)
             if polished is not None:  # a verified KKT point: the optimum, whatever ProxQP's status

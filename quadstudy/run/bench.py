@@ -10,6 +10,7 @@ unconstrained minimiser, u_0; V* is logged after the run). In the same process:
   (``FloorController``) run through the same ``simulate`` of the same case, so it is timed as the
   step is: the same call path, the same plant work between two calls (timed in a tight loop
   instead, with its data hot in the caches, it costs about 0.75x as much);
+- the raw solver on the run's own QPs (``replay.py``: daqp and proxsuite), for ``qp_overhead``;
 - a tight reference solve for ``max_dev``, at the MPC run's logged states: the same MPC problem
   in its sparse form (states as variables, no condensing, no change of variables), solved cold by
   Clarabel (interior point, 1e-12; 1e-11 left ~1e-6 relative errors on the m = 2 path),
@@ -29,6 +30,9 @@ Row keys (``ROW_KEYS``; all times in microseconds, per step):
         minimiser, which satisfied every constraint);
     qp_median_us, qp_p99_us: the same over the QP steps alone (the first, cold, apart; None
         without one): what a step costs when the constraints bite, undiluted by the shortcut;
+    raw_qp_median_us: the median raw solve (update + solve, cold) of the same QPs by the bare solver
+        (``replay.py``; the first apart, as for qp_median_us); None for cvxpy, the sparse
+        formulation, the trajectory MPC, or without QP steps; qp_overhead = qp_median_us / raw_qp_median_us;
     warm_share: share of steps where the backend answered with 0 solver iterations (the shifted
         plan's active set verified as optimal, see proxsuite's ``guess_active_set``);
     max_dev: max over steps and rotors of |u_0 - u_0(reference)|, over the max of |u_0(reference)|;
@@ -55,15 +59,16 @@ from scipy.linalg.blas import daxpy, dgemv
 from quadstudy.controllers.base import ControlAction, Controller, StepLog
 from quadstudy.controllers.mpc.controller import MPCController
 from quadstudy.run.executors import single_threaded_blas
+from quadstudy.run.replay import raw_solve_times
 from quadstudy.run.simulate import case_models, simulate
 from quadstudy.study.case import CaseSpec
 
 ROW_KEYS = ("backend", "N", "median_us", "p90_us", "p99_us", "max_us", "qp_share", "max_dev", "floor_median_us",
-            "ratio", "qp_median_us", "qp_p99_us", "warm_share", "numpy_floor_median_us", "first_solve_us", "setup_ms",
-            "steps", "mass", "status", "repeats")
+            "ratio", "qp_median_us", "qp_p99_us", "raw_qp_median_us", "qp_overhead", "warm_share",
+            "numpy_floor_median_us", "first_solve_us", "setup_ms", "steps", "mass", "status", "repeats")
 #: The keys ``--repeat`` takes the median of (the ratio is recomputed from the medians).
 TIME_KEYS = ("median_us", "p90_us", "p99_us", "max_us", "floor_median_us", "qp_median_us", "qp_p99_us",
-             "numpy_floor_median_us", "first_solve_us", "setup_ms")
+             "raw_qp_median_us", "numpy_floor_median_us", "first_solve_us", "setup_ms")
 REFERENCE_SETTINGS = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-9,
                       "verbose": False}
 
@@ -138,11 +143,13 @@ def run_one(backend: str, horizon: int, steps: int = 100, mass: float = 20.0) ->
     hover = case.controller.linearization == "hover"
     floor_spec = case.controller if hover else case.controller.model_copy(update={"linearization": "hover"})
     setup_ms = _setup_ms(case)
+    controller = case.controller.build()
     enabled = gc.isenabled()
     gc.disable()
     try:
         with single_threaded_blas():  # as a study runs its cases
-            trajectory = simulate(case)
+            trajectory = simulate(case, controller)
+            raw_us = _raw_qp_times(case, controller, trajectory)
             floor_us = simulate(case, FloorController(floor_spec.build())).solve_time_us
             numpy_floor_us = simulate(case, FloorController(floor_spec.build(), numpy=True)).solve_time_us
     finally:
@@ -163,14 +170,34 @@ def run_one(backend: str, horizon: int, steps: int = 100, mass: float = 20.0) ->
         "qp_share": float(solved.mean()),
         "qp_median_us": float(np.median(qp_rest)) if len(qp_rest) else None,
         "qp_p99_us": float(np.percentile(qp_rest, 99)) if len(qp_rest) else None,
+        "raw_qp_median_us": float(np.median(raw_us[1:])) if raw_us is not None and len(raw_us) > 1 else None,
         "warm_share": float(np.mean(solved & (trajectory.solver_iterations == 0))),
         "max_dev": max_dev,
         "floor_median_us": float(np.median(floor_us)), "numpy_floor_median_us": float(np.median(numpy_floor_us)),
         "first_solve_us": float(times[first]) if first is not None else None,
         "setup_ms": setup_ms, "steps": trajectory.samples, "mass": mass, "status": trajectory.status, "repeats": 1,
     }
-    row["ratio"] = row["median_us"] / row["floor_median_us"]
+    _derived(row)
     return {key: row[key] for key in ROW_KEYS}
+
+
+def _derived(row: dict) -> None:
+    """The ratios of a row, from its (median) times."""
+    row["ratio"] = row["median_us"] / row["floor_median_us"]
+    raw, qp = row["raw_qp_median_us"], row["qp_median_us"]
+    row["qp_overhead"] = qp / raw if raw and qp is not None else None
+
+
+def _raw_qp_times(case: CaseSpec, controller: MPCController, trajectory) -> np.ndarray | None:
+    """(QP steps,) us of the raw solver on each QP the run solved (``replay.py``), None without a raw
+    replay for the backend, the formulation or the linearisation (the trajectory MPC's QP changes
+    every step)."""
+    spec = case.controller
+    if spec.linearization != "hover" or spec.formulation != "condensed" or controller.backend is None:
+        return None
+    seen = trajectory.state if trajectory.measurement is None else trajectory.measurement
+    vectors = [controller.qp_vectors(k, seen[k]) for k in np.flatnonzero(trajectory.qp_solved)]
+    return raw_solve_times(spec.backend, controller.qp, spec.solver_settings, vectors)
 
 
 def _setup_ms(case: CaseSpec) -> float:
@@ -221,7 +248,7 @@ def run_repeated(backend: str, horizon: int, steps: int = 100, mass: float = 20.
     for key in TIME_KEYS:
         values = [run[key] for run in runs if run[key] is not None]
         row[key] = float(np.median(values)) if values else None
-    row["ratio"] = row["median_us"] / row["floor_median_us"]
+    _derived(row)
     return row
 
 
@@ -239,12 +266,13 @@ def run_bench(backends: list[str], horizons: list[int], steps: int = 100, mass: 
 
 
 def format_table(rows: list[dict]) -> str:
-    """A markdown table of the rows (times in us, ratio = median / floor median)."""
+    """A markdown table of the rows (times in us, ratio = median / floor median, qp overhead = qp median /
+    raw qp median)."""
     header = ("| backend | N | median us | p90 us | p99 us | max us | x floor | qp share | qp median us | qp p99 us "
-              "| first solve us | max_dev | floor us | numpy floor us |")
+              "| raw qp median us | qp overhead | first solve us | max_dev | floor us | numpy floor us |")
     lines = [header, "|" + "---|" * (header.count("|") - 1)]
-    def optional(value) -> str:
-        return "-" if value is None else f"{value:.0f}"
+    def optional(value, spec: str = ".0f") -> str:
+        return "-" if value is None else format(value, spec)
 
     def deviation(value) -> str:
         return "-" if value is None else f"{value:.1e}"
@@ -253,6 +281,7 @@ def format_table(rows: list[dict]) -> str:
         lines.append(
             f"| {row['backend']} | {row['N']} | {row['median_us']:.1f} | {row['p90_us']:.1f} | {row['p99_us']:.1f} "
             f"| {row['max_us']:.1f} | {row['ratio']:.1f} | {row['qp_share']:.2f} | {optional(row['qp_median_us'])} "
-            f"| {optional(row['qp_p99_us'])} | {optional(row['first_solve_us'])} | {deviation(row['max_dev'])} "
+            f"| {optional(row['qp_p99_us'])} | {optional(row['raw_qp_median_us'], '.1f')} "
+            f"| {optional(row['qp_overhead'], '.2f')} | {optional(row['first_solve_us'])} | {deviation(row['max_dev'])} "
             f"| {row['floor_median_us']:.2f} | {row['numpy_floor_median_us']:.2f} |")
     return "\n".join(lines) + "\n"

@@ -37,8 +37,7 @@ class CondensedQP:
     unc_x (n, 12), unc_ref (n, N r): the unconstrained minimiser z = unc_x x + unc_ref X_ref;
     ref_index: the x_ref entries that may be non-zero (X_ref holds only these, per stage);
     value_x (p, 12), value_ref (p, N r): V(z*) = ||value_x x + value_ref X_ref||^2;
-    shift_primal (n,), shift_dual (m,): the receding-horizon shift of a plan and of the row
-    multipliers (entry j: index of the previous step's entry that moves to j, -1 for a new zero).
+    shift_primal, shift_dual: the receding-horizon shift of a plan (n,) and of its row multipliers (m,).
     """
 
     horizon: int
@@ -62,8 +61,8 @@ class CondensedQP:
     ref_index: np.ndarray
     value_x: np.ndarray
     value_ref: np.ndarray
-    shift_primal: np.ndarray
-    shift_dual: np.ndarray
+    shift_primal: StageShift
+    shift_dual: StageShift
 
     @property
     def structure(self) -> QPStructure:
@@ -143,16 +142,33 @@ def condense(a, b, stage_weight, terminal_weight, input_weight, horizon, gain, i
     )
 
 
-def _shift(horizon: int, per_stage: list[int]) -> np.ndarray:
-    """Index map of a one-stage shift of consecutive stage-major blocks (``per_stage`` entries per
-    stage in each): entry j takes j + per_stage of its block; the last stage of a block is new (-1)."""
-    maps, start = [], 0
+@dataclass(frozen=True)
+class StageShift:
+    """A one-stage shift of stage-major blocks: entry j takes entry ``source[j]`` of the previous
+    step's vector; the entries at ``new`` (the last stage of each block) are new, 0."""
+
+    source: np.ndarray
+    new: np.ndarray
+
+    def __call__(self, values: np.ndarray) -> np.ndarray:
+        """``values`` shifted (a new array)."""
+        out = values.take(self.source)
+        out[self.new] = 0.0
+        return out
+
+
+def _shift(horizon: int, per_stage: list[int]) -> StageShift:
+    """The shift of consecutive stage-major blocks (``per_stage`` entries per stage in each): entry j
+    takes j + per_stage of its block; the last stage of a block is new."""
+    sources, new, start = [], [], 0
     for width in per_stage:
-        index = start + np.arange(horizon * width) + width
-        index[len(index) - width:] = -1
-        maps.append(index)
-        start += horizon * width
-    return np.concatenate(maps) if maps else np.zeros(0, dtype=int)
+        size = horizon * width
+        sources.append(np.minimum(start + np.arange(size) + width, start + size - 1))
+        new.append(start + np.arange(size - width, size))
+        start += size
+    if not sources:
+        return StageShift(np.zeros(0, dtype=int), np.zeros(0, dtype=int))
+    return StageShift(np.concatenate(sources), np.concatenate(new))
 
 
 def _square_root(weight: np.ndarray) -> np.ndarray:

@@ -7,8 +7,9 @@ solution, the fallback input (``fallback.py``). V* and the active rows of every 
 once the case is over (``finish``): a step needs neither to find its input.
 
 The per-step path calls BLAS (scipy.linalg.blas) directly: numpy's dispatch costs as much as the
-small products themselves. ``dgemv(1.0, a.T, x, trans=1)`` is the product numpy's ``a @ x`` computes
-(the same BLAS kernel on the same memory), so the two give the same bits.
+small products themselves. ``dgemv(alpha, a.T, x, 1.0, y, trans=1)`` computes ``y + alpha (a @ x)``
+with the dot products numpy's ``a @ x`` computes (the same BLAS kernel on the same memory), so it
+gives the bits of the numpy expression (alpha = -1: ``y - a @ x``).
 """
 
 from __future__ import annotations
@@ -138,21 +139,21 @@ class MPCController(Controller):
             log.status[k], log.iterations[k], log.qp_solved[k] = result.status, result.iterations, True
             if result.status not in USABLE:
                 return self._fallback(k, x, (g, lower, upper), plan)
-            z = result.z.copy()  # the backend may reuse its memory
+            z = result.z
             variables[k], multipliers[k], record.last_usable = z, result.duals, k
-            u = _dgemv(1.0, first_v, z, trans=1)
-            _daxpy(_dgemv(1.0, first_x, x, trans=1), u)
-            return u
+            return _dgemv(1.0, first_v, z, 1.0, _dgemv(1.0, first_x, x, trans=1), trans=1)
 
         return qp_step
 
     def qp_vectors(self, k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(g, l, u) of step k's QP at state x (the box, if any, is constant: +-box_bound)."""
+        """(g, l, u) of step k's QP at state x (the box, if any, is constant: +-box_bound): g = Gx x +
+        Gr X_ref (eq. 4.8), l = lo0 - L x, u = hi0 - L x (each one BLAS call: beta y + alpha A x)."""
         qp = self.qp
-        gradient = _dgemv(1.0, qp.grad_x.T, x, trans=1)  # eq. 4.8: Gx x + Gr X_ref
-        _daxpy(self.maps.gradient_offsets[k], gradient)
-        shifted = _dgemv(1.0, qp.bound_x.T, x, trans=1) if len(qp.bound_x) else np.zeros(0)
-        return gradient, qp.lower0 - shifted, qp.upper0 - shifted
+        gradient = _dgemv(1.0, qp.grad_x.T, x, 1.0, self.maps.gradient_offsets[k], trans=1)
+        if not len(qp.bound_x):
+            return gradient, qp.lower0, qp.upper0
+        bound_t = qp.bound_x.T
+        return gradient, _dgemv(-1.0, bound_t, x, 1.0, qp.lower0, trans=1), _dgemv(-1.0, bound_t, x, 1.0, qp.upper0, trans=1)
 
     def _fallback(self, k: int, x: np.ndarray, vectors, plan: Plan | None) -> np.ndarray:
         """The input of step k, whose QP has no usable solution (``fallback.py``); with ``soft``, the

@@ -41,14 +41,6 @@ class Plan:
         since it (a new last stage gets v = 0, the LQR tail; its rows' multipliers 0)."""
         variables, multipliers = self.variables, self.multipliers
         for _ in range(k - self.step):
-            variables = shifted(variables, qp.shift_primal)
-            multipliers = None if multipliers is None else shifted(multipliers, qp.shift_dual)
+            variables = qp.shift_primal(variables)
+            multipliers = None if multipliers is None else qp.shift_dual(multipliers)
         return variables, multipliers
-
-
-def shifted(values: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """``values`` moved by a one-stage shift map ``index`` (entry j takes values[index[j]]; -1: a new
-    entry, 0)."""
-    out = values.take(index, mode="clip")  # index -1 clips to entry 0, overwritten next
-    out[index < 0] = 0.0
-    return out
