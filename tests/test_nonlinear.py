@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from quadstudy.analysis.metrics import tracking_rmse
 from quadstudy.analysis.summary import summarize
 from quadstudy.cli import app
-from quadstudy.controllers.mpc.ltv import affine_stage, jacobians_at
+from quadstudy.controllers.mpc.ltv import affine_stage, jacobians_at, rates
 from quadstudy.run.simulate import simulate
 from quadstudy.vehicle.flatness import demand, shortfall
 from quadstudy.vehicle.model import LinearModel, dynamics, rotation_zyx
@@ -31,6 +31,15 @@ def test_closed_form_jacobians_match_complex_steps_away_from_hover():
     a, b = jacobians_at(POINT, INPUT, PARAMS)
     np.testing.assert_allclose(a, complex_step(lambda x: dynamics(x, INPUT, PARAMS), POINT), atol=1e-13)
     np.testing.assert_allclose(b, complex_step(lambda u: dynamics(POINT, u, PARAMS), INPUT), atol=1e-13)
+
+
+def test_batched_rates_are_the_model_at_every_point():
+    points = np.random.default_rng(3).normal(size=(5, 12))
+    inputs = np.random.default_rng(4).normal(size=(5, 4))
+    f, a, _ = rates(points, inputs, PARAMS)
+    for i in range(5):
+        np.testing.assert_allclose(f[i], dynamics(points[i], inputs[i], PARAMS), rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(a[i], jacobians_at(points[i], inputs[i], PARAMS)[0], rtol=1e-13, atol=1e-13)
 
 
 def test_stage_at_hover_is_the_hover_zoh_model():

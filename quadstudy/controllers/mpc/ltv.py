@@ -43,9 +43,6 @@ from quadstudy.vehicle.model import (
     ANGLE_INDEX,
     N_INPUTS,
     N_STATES,
-    dynamics,
-    euler_rate_matrix,
-    rotation_zyx,
 )
 
 #: Rows within this (relative to their bound) of a bound count as active (as ``mpc.ACTIVE_TOLERANCE``).
@@ -60,54 +57,80 @@ RATE_INDEX = np.array([9, 10, 11])
 
 
 def jacobians_at(x: np.ndarray, u: np.ndarray, params) -> tuple[np.ndarray, np.ndarray]:
-    """(A_c (12, 12), B_c (12, 4)): the Jacobians of ``model.dynamics`` at any (x, u), in closed form
-    (eqs. 2.1-2.10 differentiated; tested against the complex-step ``model.jacobians``)."""
-    phi, theta, psi = x[3:6]
+    """(A_c (12, 12), B_c (12, 4)): the Jacobians of ``model.dynamics`` at one (x, u) (``rates``)."""
+    _, a, b = rates(x[None, :], u[None, :], params)
+    return a[0], b[0]
+
+
+def rates(x: np.ndarray, u: np.ndarray, params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(f (n, 12), A_c (n, 12, 12), B_c (n, 12, 4)): ``model.dynamics`` and its Jacobians at n points
+    x (n, 12), u (n, 4) at once, in closed form (eqs. 2.1-2.10 differentiated; tested against
+    ``model.dynamics`` and complex steps)."""
+    n = len(x)
+    phi, theta, psi = x[:, 3], x[:, 4], x[:, 5]
     cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
-    q, r = x[10], x[11]
-    thrust = np.sum(u) + 4.0 * params.hover_thrust_per_rotor
-    a, b = np.zeros((N_STATES, N_STATES)), np.zeros((N_STATES, N_INPUTS))
-    a[0:3, 6:9] = np.eye(3)
-    a[3:6, 9:12] = euler_rate_matrix(phi, theta)
-    a[3:6, 3] = [(cf * q - sf * r) * st / ct, -sf * q - cf * r, (cf * q - sf * r) / ct]  # d(T w)/dphi
-    rate = (sf * q + cf * r) / ct**2
-    a[3:6, 4] = [rate, 0.0, rate * st]  # d(T w)/dtheta
-    thrust_axis_derivative = np.array([  # d(R_ZYX e_z)/d(phi, theta, psi), columns
-        [cf * sp - sf * cp * st, cf * cp * ct, sf * cp - cf * sp * st],
-        [-cf * cp - sf * sp * st, cf * sp * ct, sf * sp + cf * cp * st],
-        [-sf * ct, -cf * st, 0.0]])
-    a[6:9, 3:6] = thrust_axis_derivative * thrust / params.mass
-    b[6:9, :] = rotation_zyx(phi, theta, psi)[:, [2]] / params.mass
-    torque = np.array([[0, 1, 0, -1], [1, 0, -1, 0], [0, 0, 0, 0]], dtype=float) * params.arm_length
-    torque[2] = np.array([1, -1, 1, -1]) * params.yaw_torque_per_thrust
-    b[9:12] = torque / params.inertia
-    return a, b
+    p, q, r = x[:, 9], x[:, 10], x[:, 11]
+    thrust = (np.sum(u, axis=1) + 4.0 * params.hover_thrust_per_rotor) / params.mass  # per unit mass
+    a, b = np.zeros((n, N_STATES, N_STATES)), np.zeros((n, N_STATES, N_INPUTS))
+    a[:, 0:3, 6:9] = np.eye(3)
+    euler = np.zeros((n, 3, 3))  # T_phithetapsi (eq. 2.9)
+    euler[:, 0, 0], euler[:, 0, 1], euler[:, 0, 2] = 1.0, sf * st / ct, cf * st / ct
+    euler[:, 1, 1], euler[:, 1, 2] = cf, -sf
+    euler[:, 2, 1], euler[:, 2, 2] = sf / ct, cf / ct
+    a[:, 3:6, 9:12] = euler
+    a[:, 3, 3], a[:, 4, 3], a[:, 5, 3] = (cf * q - sf * r) * st / ct, -sf * q - cf * r, (cf * q - sf * r) / ct
+    pitch_rate = (sf * q + cf * r) / ct**2
+    a[:, 3, 4], a[:, 5, 4] = pitch_rate, pitch_rate * st
+    axis = np.stack([cf * cp * st + sf * sp, cf * sp * st - cp * sf, cf * ct], axis=1)  # R_ZYX e_z (eq. 2.10)
+    a[:, 6, 3], a[:, 7, 3], a[:, 8, 3] = cf * sp - sf * cp * st, -cf * cp - sf * sp * st, -sf * ct
+    a[:, 6, 4], a[:, 7, 4], a[:, 8, 4] = cf * cp * ct, cf * sp * ct, -cf * st
+    a[:, 6, 5], a[:, 7, 5] = sf * cp - cf * sp * st, sf * sp + cf * cp * st
+    a[:, 6:9, 3:6] *= thrust[:, None, None]
+    b[:, 6:9, :] = axis[:, :, None] / params.mass
+    b[:, 9:12, :] = _torque_map(params)
+    f = np.concatenate([x[:, 6:9], np.einsum("nij,nj->ni", euler, np.stack([p, q, r], axis=1)),
+                        axis * thrust[:, None] - [0.0, 0.0, params.gravity], u @ _torque_map(params).T], axis=1)
+    return f, a, b
+
+
+def _torque_map(params) -> np.ndarray:
+    """(3, 4) body angular accelerations per newton of each rotor (eqs. 2.4-2.6)."""
+    lever = params.arm_length * np.array([[0, 1, 0, -1], [1, 0, -1, 0]], dtype=float)
+    return np.vstack([lever, params.yaw_torque_per_thrust * np.array([1, -1, 1, -1])]) / params.inertia
 
 
 def affine_stage(x: np.ndarray, u: np.ndarray, params, ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A_i (12, 12), B_i (12, 4), d_i (12,)): the linearisation at (x, u) of the exact ZOH map
-    F(x, u) (the nonlinear model integrated over ``ts`` with u held): A_i = dF/dx, B_i = dF/du and
-    d_i = F(x, u) - A_i x - B_i u, from the variational equations integrated with the state by
-    ``SUBSTEPS`` classical Runge-Kutta steps."""
-    n, m = N_STATES, N_INPUTS
+    """(A_i (12, 12), B_i (12, 4), d_i (12,)) at one point (``affine_stages``)."""
+    a, b, d = affine_stages(x[None, :], u[None, :], params, ts)
+    return a[0], b[0], d[0]
+
+
+def affine_stages(x: np.ndarray, u: np.ndarray, params, ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A (n, 12, 12), B (n, 12, 4), d (n, 12)): at n points x (n, 12), u (n, 4) at once, the
+    linearisation of the exact ZOH map F(x, u) (the nonlinear model integrated over ``ts`` with u
+    held): A = dF/dx, B = dF/du and d = F(x, u) - A x - B u, from the variational equations
+    integrated with the state by ``SUBSTEPS`` classical Runge-Kutta steps."""
+    n, n_x, n_u = len(x), N_STATES, N_INPUTS
     h = ts / SUBSTEPS
 
-    def rates(state, sens):
-        a, b = jacobians_at(state, u, params)
+    def derivatives(state, sens):
+        f, a, b = rates(state, u, params)
         gradient = a @ sens
-        gradient[:, n:] += b
-        return dynamics(state, u, params), gradient
+        gradient[:, :, n_x:] += b
+        return f, gradient
 
-    state, sens = x.astype(float), np.hstack([np.eye(n), np.zeros((n, m))])
+    state = x.astype(float)
+    sens = np.zeros((n, n_x, n_x + n_u))
+    sens[:, :, :n_x] = np.eye(n_x)
     for _ in range(SUBSTEPS):
-        k1, s1 = rates(state, sens)
-        k2, s2 = rates(state + 0.5 * h * k1, sens + 0.5 * h * s1)
-        k3, s3 = rates(state + 0.5 * h * k2, sens + 0.5 * h * s2)
-        k4, s4 = rates(state + h * k3, sens + h * s3)
+        k1, s1 = derivatives(state, sens)
+        k2, s2 = derivatives(state + 0.5 * h * k1, sens + 0.5 * h * s1)
+        k3, s3 = derivatives(state + 0.5 * h * k2, sens + 0.5 * h * s2)
+        k4, s4 = derivatives(state + h * k3, sens + h * s3)
         state = state + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         sens = sens + h / 6.0 * (s1 + 2 * s2 + 2 * s3 + s4)
-    a_d, b_d = sens[:, :n], sens[:, n:]
-    return a_d, b_d, state - a_d @ x - b_d @ u
+    a_d, b_d = sens[:, :, :n_x], sens[:, :, n_x:]
+    return a_d, b_d, state - np.einsum("nij,nj->ni", a_d, x) - np.einsum("nij,nj->ni", b_d, u)
 
 
 class TimeVaryingQP:
@@ -243,16 +266,12 @@ class TrajectoryMPC(Controller):
     def _stages(self, k: int, x: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """The N stage models at the points of the module docstring."""
         horizon, plan = self.spec.horizon, self._plan
-        stages = []
-        for i in range(horizon):
-            if plan is None:
-                point, u = x, np.zeros(N_INPUTS)
-            else:
-                ahead = k - plan.step + i  # index of this stage in the plan's inputs
-                point = x if i == 0 else plan.states[min(ahead, horizon) - 1]
-                u = plan.inputs[min(ahead, horizon - 1)]
-            stages.append(_regular_stage(point, u, self._params, self._ts))
-        return stages
+        points, inputs = np.tile(x, (horizon, 1)), np.zeros((horizon, N_INPUTS))
+        if plan is not None:
+            ahead = np.minimum(k - plan.step + np.arange(horizon), horizon)  # stage i's time in the plan
+            points[1:] = plan.states[ahead[1:] - 1]
+            inputs[:] = plan.inputs[np.minimum(ahead, horizon - 1)]
+        return list(zip(*_regular_stages(points, inputs, self._params, self._ts)))
 
     def _solve(self, k, qp: TimeVaryingQP, gradient, lower, upper) -> np.ndarray | None:
         """The plan z of step k (None: no usable one); logs the step's status, iterations, QP use."""
@@ -319,20 +338,23 @@ class TrajectoryMPC(Controller):
                                        + np.einsum("ij,jk,ik->i", inputs, r, inputs))
 
 
-def _regular_stage(x: np.ndarray, u: np.ndarray, params, ts: float):
-    """``affine_stage`` at (x, u) kept off the Euler singularity: the Euler-rate matrix (eq. 2.9) is
+def _regular_stages(x: np.ndarray, u: np.ndarray, params, ts: float):
+    """``affine_stages`` at (x, u) kept off the Euler singularity: the Euler-rate matrix (eq. 2.9) is
     singular at theta = +-pi/2, where a plan on the bound |theta| <= pi/2 may end. Any point is a
     valid point to linearise at (the model is exact there), so theta is clipped to
-    +-POINT_PITCH_LIMIT, and when the interval's rollout from there still crosses the singularity
-    (non-finite or exploding sensitivities) the stage is linearised at rest at that attitude (rates
-    and input deviations 0: the rollout then keeps its attitude)."""
-    point = x.copy()
-    point[4] = np.clip(x[4], -POINT_PITCH_LIMIT, POINT_PITCH_LIMIT)
-    stage = affine_stage(point, u, params, ts)
-    if all(np.all(np.isfinite(m)) and np.abs(m).max() < REGULAR_LIMIT for m in stage[:2]):
-        return stage
-    point[RATE_INDEX] = 0.0
-    return affine_stage(point, np.zeros(N_INPUTS), params, ts)
+    +-POINT_PITCH_LIMIT, and a stage whose flight from there still crosses the singularity
+    (non-finite or exploding sensitivities) is linearised at rest at that attitude (rates and input
+    deviations 0: the flight then keeps its attitude)."""
+    points = x.copy()
+    points[:, 4] = np.clip(x[:, 4], -POINT_PITCH_LIMIT, POINT_PITCH_LIMIT)
+    a, b, d = affine_stages(points, u, params, ts)
+    with np.errstate(invalid="ignore"):
+        wild = ~(np.all(np.abs(a) < REGULAR_LIMIT, axis=(1, 2)) & np.all(np.abs(b) < REGULAR_LIMIT, axis=(1, 2)))
+    if wild.any():
+        rest = points[wild]
+        rest[:, RATE_INDEX] = 0.0
+        a[wild], b[wild], d[wild] = affine_stages(rest, np.zeros((len(rest), N_INPUTS)), params, ts)
+    return a, b, d
 
 
 class _Plan:
