@@ -58,3 +58,65 @@ def test_relative_links_lead_to_files(page):
     missing = [target for target in targets
                if target and not re.match(r"[a-z]+:", target) and not (page.parent / target).exists()]
     assert not missing, f"{page.name} links to missing files: {missing}"
+
+
+def test_the_guide_names_every_key_and_kind_of_the_schema():
+    """docs/studies.md teaches every study-file key: a key or kind added to the schema needs its line there."""
+    from quadstudy.study.definition import json_schema
+
+    guide = (ROOT / "docs" / "studies.md").read_text(encoding="utf-8")
+    keys, kinds = set(), set()
+
+    def walk(node):
+        if isinstance(node, dict):
+            keys.update(node.get("properties", {}))
+            if "kind" in node.get("properties", {}):
+                kinds.update(re.findall(r"'const': '([\w.-]+)'", str(node["properties"]["kind"])))
+            for value in node.values():
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+
+    walk(json_schema())
+    missing = sorted(name for name in keys | kinds if not re.search(rf"(?<![\w-]){re.escape(name)}(?![\w-])", guide))
+    assert not missing, f"docs/studies.md does not mention {missing}: add them to the guide"
+
+
+def guide_chunks() -> list[str]:
+    """Each top-level entry of each YAML example of the guide (a block may show one key several
+    times, one way of writing it per line), as its own YAML text; a block that is a study is one chunk."""
+    guide = (ROOT / "docs" / "studies.md").read_text(encoding="utf-8")
+    chunks = []
+    for block in re.findall(r"```yaml\n(.*?)```", guide, flags=re.DOTALL):
+        if block.startswith("study:"):
+            chunks.append(block)
+            continue
+        for line in block.splitlines(keepends=True):
+            if re.match(r"[a-z_]+:", line):
+                chunks.append(line)
+            elif chunks:
+                chunks[-1] += line
+    return chunks
+
+
+@pytest.mark.parametrize("chunk", guide_chunks(), ids=lambda chunk: chunk.split("\n")[0][:40])
+def test_every_example_of_the_guide_validates(chunk, tmp_path, monkeypatch):
+    """Taught by example: every example of docs/studies.md is valid where the guide says it goes."""
+    import yaml
+
+    from quadstudy.study.definition import load_study
+
+    monkeypatch.chdir(tmp_path)
+    data = yaml.safe_load(chunk)
+    if "study" in data:
+        if "include" in data:  # the paper's files, beside it
+            for name in data["include"]:
+                (tmp_path / name).write_text((ROOT / "studies" / name).read_text())
+    elif "matrix" in data or "base" in data:
+        data = {"study": "guide", **data}
+    else:  # a case setting
+        if data.get("reference", {}).get("kind") == "file":
+            (tmp_path / data["reference"]["path"]).write_text("t,x,y,z,psi\n0,0,0,0,0\n")
+        data = {"study": "guide", "base": data}
+    assert load_study(data).cases
