@@ -129,7 +129,28 @@ class LinearModel:
 
     @classmethod
     def at_hover(cls, params: QuadParams, ts: float) -> "LinearModel":
+        """The model of ``params`` at ``ts``, built once per process (``HOVER_MODELS``)."""
+        key = (params, ts)
+        if key not in HOVER_MODELS:
+            if len(HOVER_MODELS) >= CACHE_SIZE:
+                HOVER_MODELS.clear()
+            HOVER_MODELS[key] = cls.linearised(params, ts)
+        return HOVER_MODELS[key]
+
+    @classmethod
+    def linearised(cls, params: QuadParams, ts: float) -> "LinearModel":
+        """The model computed (complex-step Jacobians, ZOH), its arrays read-only (it may be shared)."""
         a, b = jacobians(params)
         e = force_input_matrix(params)
         ad, bde = zoh(a, np.hstack([b, e]), ts)
-        return cls(params, ts, a, b, ad, bde[:, :N_INPUTS], bde[:, N_INPUTS:], output_matrix())
+        arrays = [a, b, ad, bde[:, :N_INPUTS], bde[:, N_INPUTS:], output_matrix()]
+        for array in arrays:
+            array.setflags(write=False)
+        return cls(params, ts, *arrays)
+
+
+#: The hover models of this process by (vehicle, sample time): a study's cases share a few vehicles
+#: and sample times, and a model costs a complex-step Jacobian and a matrix exponential. Cleared
+#: when it holds CACHE_SIZE models (a sweep over many vehicles then rebuilds, it does not grow).
+HOVER_MODELS: dict[tuple[QuadParams, float], LinearModel] = {}
+CACHE_SIZE = 64

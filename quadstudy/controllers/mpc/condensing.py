@@ -96,11 +96,27 @@ def prediction_matrices(a, b, gain, horizon):
     return phi, gam, mu, nu
 
 
+#: The condensed QPs of this process by problem (``MPCProblem.key``: model, weights, horizon,
+#: bounds): a study's cases share a few, and each costs the prediction matrices, an inverse and a QR.
+#: Their arrays are read-only. Cleared when it holds CACHE_SIZE (a sweep then rebuilds, never grows).
+CONDENSED: dict[tuple, CondensedQP] = {}
+CACHE_SIZE = 64
+
+
 def condense_problem(problem: MPCProblem) -> CondensedQP:
-    """The condensed QP of ``problem``."""
-    return condense(problem.a, problem.b, problem.stage, problem.terminal, problem.input_weight, problem.horizon,
-                    problem.condensing_gain, problem.input_bound, problem.angle_bounds, ANGLE_INDEX,
-                    problem.ref_index)
+    """The condensed QP of ``problem``, built once per process (``CONDENSED``)."""
+    key = problem.key()
+    if key not in CONDENSED:
+        if len(CONDENSED) >= CACHE_SIZE:
+            CONDENSED.clear()
+        qp = condense(problem.a, problem.b, problem.stage, problem.terminal, problem.input_weight, problem.horizon,
+                      problem.condensing_gain, problem.input_bound, problem.angle_bounds, ANGLE_INDEX,
+                      problem.ref_index)
+        for value in (*vars(qp).values(), *vars(qp.shift_primal).values(), *vars(qp.shift_dual).values()):
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+        CONDENSED[key] = qp
+    return CONDENSED[key]
 
 
 def condense(a, b, stage_weight, terminal_weight, input_weight, horizon, gain, input_bound, angle_bound,

@@ -49,6 +49,13 @@ class MPCProblem:
             angle_bounds=None if spec.angle_bounds is None else np.asarray(spec.angle_bounds),
             ref_index=np.concatenate([OUTPUT_INDEX, VELOCITY_INDEX]) if spec.velocity_reference else OUTPUT_INDEX)
 
+    def key(self) -> tuple:
+        """What the condensed QP depends on, as hashable data (the arrays' bytes; their shapes are
+        fixed by the model's sizes and the horizon)."""
+        arrays = (self.a, self.b, self.stage, self.terminal, self.input_weight, self.condensing_gain, self.ref_index)
+        angles = None if self.angle_bounds is None else self.angle_bounds.tobytes()
+        return (self.horizon, self.input_bound, angles, *(array.tobytes() for array in arrays))
+
     @property
     def condensing_gain(self) -> np.ndarray:
         """(4, 12) the K of the condensing's u_i = -K x_i + v_i: the LQR gain, or zeros (plain)."""

@@ -1,0 +1,60 @@
+"""Work cases share is done once per process: the hover model per (vehicle, sample time), the
+condensed QP per MPC problem (and the DARE, as before). Sharing it changes no bit of any result."""
+
+import numpy as np
+import pytest
+
+from quadstudy.controllers.mpc import problem
+from quadstudy.controllers.mpc.condensing import CONDENSED
+from quadstudy.run.simulate import simulate
+from quadstudy.vehicle.model import HOVER_MODELS
+
+LOGGED = ("state", "input", "cost", "stage_cost", "active_constraints", "solver_iterations", "qp_solved")
+
+
+def clear_caches() -> None:
+    HOVER_MODELS.clear()
+    CONDENSED.clear()
+    problem._RICCATI.clear()
+
+
+@pytest.fixture
+def cases(make_case):
+    """Two vehicles, two horizons, both condensings, two backends, a gust: 16 cases, 4 models and 8
+    QPs to share; on the m = 2 kg path the constraints bite (QP steps, warm starts)."""
+    built = []
+    for mass in (2.0, 3.0):
+        for horizon in (4, 6):
+            for condensing in ("prestabilized", "plain"):
+                for backend in ("proxsuite", "daqp"):
+                    built.append(make_case(
+                        parameters={"mass": mass}, reference={"kind": "path3d"}, duration=4.0,
+                        disturbances=[{"kind": "pulse", "direction": [1, 0, 0], "magnitude": 0.1, "units": "weight",
+                                       "start": 1.0, "end": 2.0}],
+                        controller={"kind": "mpc", "horizon": horizon, "condensing": condensing, "backend": backend}))
+    return built
+
+
+def test_cases_share_models_and_qps_and_give_the_same_bits_without_them(cases):
+    alone = []
+    for case in cases:  # every case computes its own model, QP and DARE
+        clear_caches()
+        alone.append(simulate(case))
+    clear_caches()
+    shared = [simulate(case) for case in cases]
+    assert len(HOVER_MODELS) == 2  # one per vehicle (the MPC models the plant's)
+    assert len(CONDENSED) == 8  # one per (vehicle, horizon, condensing); both backends share it
+    assert any(np.any(trajectory.qp_solved) for trajectory in shared)
+    for own, common in zip(alone, shared):
+        assert own.solver_status == common.solver_status
+        for name in LOGGED:
+            np.testing.assert_array_equal(getattr(own, name), getattr(common, name), err_msg=name)
+
+
+def test_shared_arrays_are_read_only(cases):
+    simulate(cases[0])
+    model = next(iter(HOVER_MODELS.values()))
+    qp = next(iter(CONDENSED.values()))
+    for array in (model.ad, model.bd, qp.hessian, qp.constraints, qp.unc_x, qp.shift_primal.source):
+        with pytest.raises(ValueError):
+            array[...] = 0.0
