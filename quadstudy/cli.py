@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Literal, Optional
@@ -239,6 +240,10 @@ def report(
 
     if format == "html" and (pivot or compare):
         _fail(["--format html: the page holds every table; --pivot and --compare are for the text formats"])
+    if out is not None:
+        from quadstudy.results.folder import check_output_file
+
+        check_output_file(out, "--out")
     reports = build_report(results, TableRequest(pivot, metric, stat, compare))
     text = _html_page(reports, results) if format == "html" else render(reports, format)
     if out is None:
@@ -367,14 +372,22 @@ def bench(
                 raise BackendError(f"the sparse formulation needs proxsuite, not {backend!r}")
         except BackendError as error:
             problems.append(f"--backends: {error}")
+    if not math.isfinite(mass) or mass <= 0:
+        problems.append(f"--mass: expected a positive number of kg, got {mass!r}")
     if problems:
         _fail(problems)
+    if json_file is not None:  # before the benchmark, not after minutes of it
+        from quadstudy.results.folder import check_output_file
+
+        check_output_file(json_file, "--json")
     rows = run_bench(names, horizon_list, steps, mass,
                      on_row=lambda row: typer.echo(f"{row['backend']} N={row['N']}: median {row['median_us']:.1f} us",
                                                    err=True), repeats=repeat)
     sys.stdout.write(format_table(rows))
     if json_file is not None:
-        json_file.write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
+        from quadstudy.results.atomic import write_atomic
+
+        write_atomic(json_file, json.dumps(rows, indent=2) + "\n")
         typer.echo(f"wrote {json_file}", err=True)
 
 

@@ -174,5 +174,8 @@ def test_logs_of_cases_not_in_the_last_run_are_left_out(folder, tmp_path):
     assert "stability-removed-N7" not in [record.id for record in records]
     assert problems == ["stability-removed-N7.mcap: not a case of the last run (summary.csv), left out"]
     assert len(records) == len(read_results(folder)[0])
-    (copy / "summary.csv").unlink()
-    assert len(read_results(copy)[0]) == len(records) + 1
+    (copy / "summary.csv").unlink()  # without it every log is read, but a log is only its own case's
+    without_summary, problems = read_results(copy)
+    assert len(without_summary) == len(records)
+    assert problems == ["stability-removed-N7.mcap: records case id 'stability-dare-regulate-N10', not its file "
+                        "name; left out"]

@@ -112,8 +112,9 @@ def read_case(path: Path) -> CaseRecord:
 
 def read_results(folder: Path, select: Callable[[str], bool] | None = None) -> tuple[list[CaseRecord], list[str]]:
     """The case logs (``*.mcap``) of one study folder, sorted by file name, and a message per log
-    left out: unreadable, or not a case of the last run when the folder has its ``summary.csv`` (a
-    log of a case since removed from the study stays in the folder; it is not the study's result).
+    left out: unreadable, recording a case id other than its file name (figure names derive from the
+    id), or not a case of the last run when the folder has its ``summary.csv`` (a log of a case since
+    removed from the study stays in the folder; it is not the study's result).
     select: read only the logs whose case id (file stem) it accepts (the others, silently, not)."""
     records, problems = [], []
     last_run = _summary_case_ids(Path(folder) / SUMMARY_FILE)
@@ -124,9 +125,14 @@ def read_results(folder: Path, select: Callable[[str], bool] | None = None) -> t
             problems.append(f"{path.name}: not a case of the last run ({SUMMARY_FILE}), left out")
             continue
         try:
-            records.append(read_case(path))
+            record = read_case(path)
         except (ValueError, OSError, KeyError) as error:
             problems.append(f"{path.name}: unreadable log: {error}")
+            continue
+        if record.id != path.stem:  # figure names derive from it: only the name the run gave
+            problems.append(f"{path.name}: records case id {record.id!r}, not its file name; left out")
+            continue
+        records.append(record)
     return records, problems
 
 

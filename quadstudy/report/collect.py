@@ -23,6 +23,18 @@ DEFAULT_ROOT = Path("results")  # quadstudy run's --out and quadstudy report's -
 SOURCE = "source"  # added column: the folder holding the row's summary.csv and MCAP logs
 
 
+#: Columns every summary row has: what the report groups by.
+REQUIRED_COLUMNS = ("case_id", "profile")
+#: The summary's naming scheme for number columns (metrics, counts, sizes): prefixes and suffixes.
+NUMBER_PREFIXES, NUMBER_SUFFIXES = ("rmse_", "n_", "solve_time_"), ("_s", "_pct", "_us", "_steps", "_increases",
+                                                                   "_violations", "_worst", "_increase")
+NUMBER_COLUMNS = ("samples", "horizon", "mass", "model_mass", "seed", "max_abs_u")
+
+
+def _is_number_column(name: str) -> bool:
+    return name in NUMBER_COLUMNS or name.startswith(NUMBER_PREFIXES) or name.endswith(NUMBER_SUFFIXES)
+
+
 class ReportError(QuadstudyError):
     """Nothing to report on. ``lines``: one message per problem."""
 
@@ -81,7 +93,23 @@ def collect(root: Path) -> list[ProfileResults]:
 
 
 def _read_summary(path: Path) -> pd.DataFrame:
-    frame = pd.read_csv(path)
+    """One ``summary.csv``, checked to be one: readable CSV text with the identifying columns and
+    numbers in the number columns (``ReportError`` naming the file and column otherwise)."""
+    if not path.is_file():
+        raise ReportError(f"{path}: is not a file (a folder where {SUMMARY_FILE} should be?)")
+    try:
+        frame = pd.read_csv(path)
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError, ValueError) as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise ReportError(f"{path}: not a summary table ({first}); run its study again") from None
+    missing = [column for column in REQUIRED_COLUMNS if column not in frame]
+    if missing:
+        raise ReportError(f"{path}: no {', '.join(missing)} column; not a {SUMMARY_FILE} of quadstudy run")
+    for column in (c for c in frame.columns if _is_number_column(c) and not pd.api.types.is_numeric_dtype(frame[c])):
+        text = frame[column][pd.to_numeric(frame[column], errors="coerce").isna() & frame[column].notna()]
+        if len(text):
+            raise ReportError(f"{path}: column {column}, row {text.index[0] + 2}: {str(text.iloc[0])[:40]!r} "
+                              "is not a number")
     frame[SOURCE] = str(path.parent)
     frame["_mtime"] = path.stat().st_mtime_ns
     return frame

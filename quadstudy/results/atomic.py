@@ -44,8 +44,9 @@ def output_error(error: OSError, path: str | Path) -> OutputError:
     """An ``OutputError`` from an ``OSError`` met while writing ``path``."""
     what = {errno.EISDIR: "is a folder, not a file", errno.ENOTDIR: "a part of the path is a file, not a folder",
             errno.EEXIST: "exists already (a file or link planted at a temporary's name?)",
-            errno.ELOOP: "is a symbolic link"}.get(error.errno, error.strerror or str(error))
-    return OutputError(f"{shown(path)}: {what}")
+            errno.ELOOP: "is a symbolic link",
+            errno.ENOENT: f"its folder {shown(Path(path).parent)} does not exist"}.get(error.errno)
+    return OutputError(f"{shown(path)}: {what or error.strerror or error}")
 
 
 def temporary_name(path: Path) -> Path:
@@ -57,8 +58,8 @@ def create_temporary(path: Path) -> tuple[int, Path]:
     temporary = temporary_name(path)
     try:
         return os.open(temporary, _EXCLUSIVE, 0o644), temporary
-    except OSError as error:
-        raise output_error(error, temporary) from None
+    except OSError as error:  # name the temporary only when something sits at its name
+        raise output_error(error, temporary if error.errno in (errno.EEXIST, errno.ELOOP) else path) from None
 
 
 @contextmanager

@@ -42,11 +42,24 @@ def prepare_study_folder(out_root: Path, study: str, file_names: Iterable[str]) 
         raise OutputError(f"{shown(folder)}: is a file, not a folder") from None
     except OSError as error:
         raise output_error(error, error.filename or folder) from None
-    _probe(folder)
+    _probe(folder / "probe")
     for name in file_names:
         _check_file_slot(folder / name)
     remove_stale_temporaries(folder)
     return folder
+
+
+def check_output_file(path: Path, option: str) -> None:
+    """Refuse, before any work, an output file ``path`` (given by ``option``) that cannot be written:
+    its folder missing or not a folder, a folder at its name, a folder that takes no new file."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{option} {shown(path)}: is a folder; give a file name")
+    folder = path.parent
+    if not folder.is_dir():
+        what = "does not exist" if not folder.exists() else "is not a folder"
+        raise OutputError(f"{option} {shown(path)}: its folder {shown(folder)} {what}")
+    _probe(path)
 
 
 def _resolved_root(root: Path) -> Path:
@@ -59,8 +72,9 @@ def _resolved_root(root: Path) -> Path:
     return resolved
 
 
-def _probe(folder: Path) -> None:
-    fd, probe = create_temporary(folder / "probe")
+def _probe(path: Path) -> None:
+    """Create and remove an exclusive temporary beside ``path``: its folder takes new files."""
+    fd, probe = create_temporary(path)
     os.close(fd)
     probe.unlink()
 

@@ -30,6 +30,7 @@ import functools
 import io
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -348,6 +349,25 @@ def _versions_metadata(versions: dict[str, str]) -> dict[str, str]:
 # ---------------------------------------------------------------- reading
 
 
+def _readable(read: Callable) -> Callable:
+    """``read``, with whatever the mcap reader raises on bytes that are not a whole MCAP file
+    (``InvalidMagic``, ``EndOfFile``, a record length beyond the limit, a zstd error, ...) turned into
+    a ValueError naming the file; a file that cannot be opened stays an OSError."""
+
+    @functools.wraps(read)
+    def checked(path, *args, **kwargs):
+        try:
+            return read(path, *args, **kwargs)
+        except (ValueError, OSError):
+            raise
+        except Exception as error:  # noqa: BLE001 - damaged bytes meet the reader in many places
+            where = "<log>" if isinstance(path, bytes) else path
+            raise ValueError(f"{where}: not a readable MCAP case log ({type(error).__name__}: {error})") from None
+
+    return checked
+
+
+@_readable
 def read_case_log(path: Path | bytes) -> CaseLog:
     """Read a log written by ``write_case_log`` (chunk CRCs checked), from its file or from the bytes
     ``encode_case_log`` made (then messages name it ``<log>``), every topic but the Foxglove scene's
@@ -394,10 +414,11 @@ def read_case_log(path: Path | bytes) -> CaseLog:
     )
 
 
+@_readable
 def read_metadata(path: Path) -> dict[str, dict[str, str]]:
     """The metadata records of a log (name -> str -> str), read through the summary's index without
     decoding any message. Raises ValueError for a file without a summary (not written by
-    ``write_case_log``, which always writes one) and the mcap reader's errors for a damaged one."""
+    ``write_case_log``, which always writes one) or a damaged one."""
     with open(path, "rb") as stream:
         reader = make_reader(stream, validate_crcs=True)
         if reader.get_summary() is None:

@@ -60,7 +60,10 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     measured = None if noise is None else np.zeros((samples, N_STATES))
     reached, status, message = samples, "ok", ""
     reference_positions = case.reference.outputs(times)[:, :3]
-    for k in range(samples):
+    bad = _divergence(x0, case.divergence_limit)
+    if bad:  # the start is already past the limit: nothing to simulate
+        reached, status, message = 0, "diverged", f"diverged at t = 0 s: the initial state has {bad}"
+    for k in range(samples if not bad else 0):
         x = augmented[:N_STATES]
         states[k] = x
         seen = x if noise is None else x + noise[k]
@@ -79,17 +82,32 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
         bad = _divergence(augmented[:N_STATES], case.divergence_limit)
         if bad:
             reached, status = k + 1, "diverged"
-            message = f"diverged at t = {times[k + 1]:.3f} s: {bad}"
+            message = f"diverged at t = {_seconds(times[k + 1])} s: {bad}"
             break
         error = _lost(augmented[:3], reference_positions[k + 1], case.position_limit)
         if error:
             reached, status = k + 1, "lost"
-            message = f"lost at t = {times[k + 1]:.3f} s: {error}"
+            message = f"lost at t = {_seconds(times[k + 1])} s: {error}"
             break
     controller.finish()
     trajectory = _trajectory(times, states, inputs, forces, measured, log, solve_time, case, reached, status, message)
+    if status == "ok" and not _error_is_finite(trajectory):  # an RMSE of inf is no result
+        trajectory.status = "failed"
+        trajectory.message = ("the tracking error overflows (its square is not a finite float): the reference is "
+                              "beyond what the simulation can compare")
     trajectory.solver_settings = controller.solver_settings
     return trajectory
+
+
+def _error_is_finite(trajectory: Trajectory) -> bool:
+    """Whether the squared tracking error of every sample is a finite float (what the RMSE needs)."""
+    with np.errstate(all="ignore"):
+        return bool(np.isfinite(np.square(trajectory.outputs - trajectory.reference)).all())
+
+
+def _seconds(t: float) -> str:
+    """A time for a message: three decimals, or six significant digits for a huge one."""
+    return f"{t:.3f}" if abs(t) < 1e6 else f"{t:.6g}"
 
 
 def _divergence(x: np.ndarray, limit: float) -> str:
