@@ -38,6 +38,7 @@ from quadstudy.study.case import CaseSpec
 
 OUTPUT_INDEX = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 WIDTH = 7.5
+TITLE_Y = 1.0  # axes titles at a fixed height: matplotlib's automatic one measures every tick label at each draw
 ROW_HEIGHT = 1.9
 
 
@@ -146,7 +147,7 @@ def _min_span(ax: Axes, span: float = 0.1) -> None:
 
 def _note(ax: Axes, text: str) -> None:
     """Numbers about the panel, above it on the right (never over the data)."""
-    ax.set_title(text, loc="right", fontsize=8, color="0.25")
+    ax.set_title(text, loc="right", fontsize=8, color="0.25", y=TITLE_Y)
 
 
 def _shared_legend(figure: Figure, axes: list[Axes], columns: int = 3) -> None:
@@ -251,7 +252,7 @@ def inputs_figure(records: list[CaseRecord], title: str | None = None) -> Figure
             ax.axhline(bound, label=f"bound ±{bound:.4g} N", **BOUND)
             ax.axhline(-bound, **BOUND)
         ax.set_ylabel("rotor thrust\nfrom hover (N)")
-        ax.set_title("\n".join(lines), loc="left", fontsize=8.5)
+        ax.set_title("\n".join(lines), loc="left", fontsize=8.5, y=TITLE_Y)
         _shade_disturbance([ax], record)
         _legend(ax)
     _title(figure, title, records)
@@ -353,7 +354,7 @@ def vstar_figure(panels: dict[str, list[tuple[CaseRecord, str, str]]], title: st
         fixed_layout(figure, 1, top=0.25 + 0.2 * (title.count("\n") + 1) + 0.25)
     for ax, (panel_title, lines) in zip(axes.flat, panels.items()):
         _vstar_panel(ax, lines)
-        ax.set_title(panel_title, loc="left")
+        ax.set_title(panel_title, loc="left", y=TITLE_Y)
     for ax in axes[-1]:
         ax.set_xlabel(TIME_LABEL)
     for ax in list(axes.flat)[len(panels):]:
@@ -528,7 +529,7 @@ def _rmse_panel(ax: Axes, records: list[CaseRecord], t_max: float | None) -> Non
     ax.set_xlabel("horizon N")
     ax.set_ylabel("RMSE (m)")
     window_text = "whole run" if t_max is None else f"t ≤ {t_max:g} s"
-    ax.set_title(f"tracking error against N ({window_text})", loc="left", fontsize=9)
+    ax.set_title(f"tracking error against N ({window_text})", loc="left", fontsize=9, y=TITLE_Y)
     _legend(ax)
 
 

@@ -110,12 +110,17 @@ def fixed_layout(figure: Figure, rows: int, *, left: float = 0.95, right: float 
                            top=1 - top / height, hspace=gap / axes_height)
 
 
+#: zlib level of PNG files: 1 encodes several times faster than Pillow's default 6, files ~1.3x larger.
+PNG_COMPRESS_LEVEL = 1
+
+
 def save(figure: Figure, path: Path) -> Path:
     """Write the figure; the format is the file suffix. Dates are left out of SVG and PDF files so
     the same logs give the same bytes."""
     fmt = path.suffix.lstrip(".")
     metadata = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}.get(fmt)
+    extra = {"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}} if fmt == "png" else {}
     path.parent.mkdir(parents=True, exist_ok=True)
     with _styling(), atomic_file(path) as stream:
-        figure.savefig(stream, format=fmt, metadata=metadata)
+        figure.savefig(stream, format=fmt, metadata=metadata, **extra)
     return path
