@@ -14,7 +14,7 @@ from quadstudy.controllers.mpc.ltv import affine_stage, jacobians_at, rates
 from quadstudy.run.simulate import simulate
 from quadstudy.vehicle.flatness import demand, shortfall
 from quadstudy.vehicle.model import LinearModel, dynamics, rotation_zyx
-from quadstudy.vehicle.params import QuadParams
+from quadstudy.vehicle.params import VEHICLES, QuadParams
 
 PARAMS = QuadParams(mass=2.0)
 #: A tilted, turning, moving state and a non-hover input.
@@ -27,19 +27,22 @@ def complex_step(fun, point, step=1e-20):
     return np.column_stack([np.imag(fun(point + 1j * step * e)) / step for e in np.eye(len(point))])
 
 
-def test_closed_form_jacobians_match_complex_steps_away_from_hover():
-    a, b = jacobians_at(POINT, INPUT, PARAMS)
-    np.testing.assert_allclose(a, complex_step(lambda x: dynamics(x, INPUT, PARAMS), POINT), atol=1e-13)
-    np.testing.assert_allclose(b, complex_step(lambda u: dynamics(POINT, u, PARAMS), INPUT), atol=1e-13)
+@pytest.mark.parametrize("params", [PARAMS, VEHICLES["hummingbird"]], ids=["paper", "hummingbird"])
+def test_closed_form_jacobians_match_complex_steps_away_from_hover(params):
+    """Also for rotorpy's Hummingbird: X rotor positions and unequal inertias (gyroscopic coupling)."""
+    a, b = jacobians_at(POINT, INPUT, params)
+    np.testing.assert_allclose(a, complex_step(lambda x: dynamics(x, INPUT, params), POINT), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(b, complex_step(lambda u: dynamics(POINT, u, params), INPUT), rtol=1e-13, atol=1e-13)
 
 
-def test_batched_rates_are_the_model_at_every_point():
+@pytest.mark.parametrize("params", [PARAMS, VEHICLES["hummingbird"]], ids=["paper", "hummingbird"])
+def test_batched_rates_are_the_model_at_every_point(params):
     points = np.random.default_rng(3).normal(size=(5, 12))
     inputs = np.random.default_rng(4).normal(size=(5, 4))
-    f, a, _ = rates(points, inputs, PARAMS)
+    f, a, _ = rates(points, inputs, params)
     for i in range(5):
-        np.testing.assert_allclose(f[i], dynamics(points[i], inputs[i], PARAMS), rtol=1e-13, atol=1e-13)
-        np.testing.assert_allclose(a[i], jacobians_at(points[i], inputs[i], PARAMS)[0], rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(f[i], dynamics(points[i], inputs[i], params), rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(a[i], jacobians_at(points[i], inputs[i], params)[0], rtol=1e-13, atol=1e-13)
 
 
 def test_stage_at_hover_is_the_hover_zoh_model():

@@ -41,6 +41,18 @@ def test_it_follows_waypoints(make_case, mode, plant):
     assert np.max(error[trajectory.time >= 2.0, :3]) < 0.5 and np.max(error[-5:, :3]) < 0.05
 
 
+@pytest.mark.parametrize("mode", ["continuous", "discrete"])
+def test_it_flies_a_figure_eight(make_case, mode):
+    """The figure-eight starts 1 m above the vehicle; after 4 s the position stays within 0.4 m of it
+    (measured: 0.32 m, lagging on y, the loop at twice the rate)."""
+    case = make_case(reference={"kind": "figure8"}, plant="nonlinear", controller=position_pid(mode=mode))
+    trajectory = simulate(case)
+    assert trajectory.status == "ok" and np.all(np.isfinite(trajectory.input))
+    assert np.max(np.abs(trajectory.input)) <= 20.0 * 9.81 / 4 * (1 + 1e-12)
+    later = trajectory.time >= 4.0
+    assert np.max(np.linalg.norm(trajectory.outputs[later, :3] - trajectory.reference[later, :3], axis=1)) < 0.4
+
+
 def test_its_z_loop_is_the_papers_altitude_pid(make_case):
     """On a z step nothing tilts and nothing saturates (m = 20 kg): the cascade adds nothing to the
     altitude PID (derivative on the measurement: the position PID takes no kick)."""

@@ -45,11 +45,25 @@ def rotor_torques(u: np.ndarray, params: QuadParams) -> np.ndarray:
     return np.array([(y @ u) / ixx, -(x @ u) / iyy, params.yaw_torque_per_thrust * (s @ u) / izz])
 
 
-def gyroscopic(rates: np.ndarray, params: QuadParams) -> np.ndarray:
-    """Euler's coupling (I_yy - I_zz) q r / I_xx, ... (rad/s^2): zero for an isotropic airframe."""
+def torque_matrix(params: QuadParams) -> np.ndarray:
+    """(3, 4): d[pdot, qdot, rdot]/du, the rows of ``rotor_torques`` (the same at every state)."""
     ixx, iyy, izz = params.principal_inertia
+    x, y, s = params.rotor_arrays
+    return np.vstack([y / ixx, -x / iyy, params.yaw_torque_per_thrust * s / izz])
+
+
+def gyroscopic_coefficients(params: QuadParams) -> tuple[float, float, float]:
+    """((I_yy - I_zz) / I_xx, (I_zz - I_xx) / I_yy, (I_xx - I_yy) / I_zz): Euler's coupling per
+    product of body rates (``gyroscopic``), all zero for an isotropic airframe."""
+    ixx, iyy, izz = params.principal_inertia
+    return (iyy - izz) / ixx, (izz - ixx) / iyy, (ixx - iyy) / izz
+
+
+def gyroscopic(rates: np.ndarray, params: QuadParams) -> np.ndarray:
+    """Euler's coupling [kx q r, ky p r, kz p q] (rad/s^2) of ``gyroscopic_coefficients``."""
+    kx, ky, kz = gyroscopic_coefficients(params)
     p, q, r = rates
-    return np.array([(iyy - izz) * q * r / ixx, (izz - ixx) * p * r / iyy, (ixx - iyy) * p * q / izz])
+    return np.array([kx * q * r, ky * p * r, kz * p * q])
 
 
 def dynamics(x: np.ndarray, u: np.ndarray, params: QuadParams, force: np.ndarray | None = None) -> np.ndarray:

@@ -43,6 +43,8 @@ from quadstudy.vehicle.model import (
     ANGLE_INDEX,
     N_INPUTS,
     N_STATES,
+    gyroscopic_coefficients,
+    torque_matrix,
 )
 
 #: Rows within this (relative to their bound) of a bound count as active (as ``mpc.ACTIVE_TOLERANCE``).
@@ -87,16 +89,15 @@ def rates(x: np.ndarray, u: np.ndarray, params) -> tuple[np.ndarray, np.ndarray,
     a[:, 6, 5], a[:, 7, 5] = sf * cp - cf * sp * st, sf * sp + cf * cp * st
     a[:, 6:9, 3:6] *= thrust[:, None, None]
     b[:, 6:9, :] = axis[:, :, None] / params.mass
-    b[:, 9:12, :] = _torque_map(params)
+    torque = torque_matrix(params)  # the airframe's rotor positions and principal inertias
+    b[:, 9:12, :] = torque
+    kx, ky, kz = gyroscopic_coefficients(params)  # Euler's coupling, zero for an isotropic airframe
+    a[:, 9, 10], a[:, 9, 11], a[:, 10, 9], a[:, 10, 11], a[:, 11, 9], a[:, 11, 10] = (
+        kx * r, kx * q, ky * r, ky * p, kz * q, kz * p)
+    angular = u @ torque.T + np.stack([kx * q * r, ky * p * r, kz * p * q], axis=1)
     f = np.concatenate([x[:, 6:9], np.einsum("nij,nj->ni", euler, np.stack([p, q, r], axis=1)),
-                        axis * thrust[:, None] - [0.0, 0.0, params.gravity], u @ _torque_map(params).T], axis=1)
+                        axis * thrust[:, None] - [0.0, 0.0, params.gravity], angular], axis=1)
     return f, a, b
-
-
-def _torque_map(params) -> np.ndarray:
-    """(3, 4) body angular accelerations per newton of each rotor (eqs. 2.4-2.6)."""
-    lever = params.arm_length * np.array([[0, 1, 0, -1], [1, 0, -1, 0]], dtype=float)
-    return np.vstack([lever, params.yaw_torque_per_thrust * np.array([1, -1, 1, -1])]) / params.inertia
 
 
 def affine_stage(x: np.ndarray, u: np.ndarray, params, ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
