@@ -12,11 +12,11 @@ from quadstudy.run.simulate import simulate
 from quadstudy.vehicle.model import LinearModel, rotation_zyx
 from quadstudy.vehicle.params import VEHICLES, QuadParams
 from quadstudy.vehicle.plant_specs import Aerodynamics, RotorpyPlantSpec
-from quadstudy.vehicle.plants import NonlinearPlant
 from quadstudy.vehicle.rotorpy_ import (
     RotorpyPlant,
     euler_from_quaternion,
     from_rotorpy,
+    open_loop_difference,
     quaternion_from_euler,
     to_rotorpy,
 )
@@ -105,14 +105,9 @@ def test_rotorpy_agrees_with_the_nonlinear_plant(make_case, reference, mass):
     u -> cmd_motor_thrusts = u + m g / 4 -> rotor speed sqrt(T / K_f), + configuration rotor positions
     and directions (roll, pitch, yaw torques), isotropic inertia, gravity. Inputs: the MPC's on the
     paper's step and path over 20 s (recorded on the linear plant), applied open loop from hover to
-    both nonlinear plants, with aero and motor lag off; the path's inputs carry both plants far away
-    (hundreds of metres, tumbling), which makes the check strict."""
-    inputs = simulate(make_case(reference=reference, parameters={"mass": mass})).input
-    params = QuadParams(mass=mass)
-    ours, theirs = NonlinearPlant(LinearModel.at_hover(params, 0.2), None), rotorpy_plant(params)
-    x_ours, x_theirs, worst = np.zeros(12), np.zeros(12), 0.0
-    for u in inputs[:-1]:
-        x_ours = ours.advance(x_ours, u, NO_RATE, NO_FORCE)
-        x_theirs = theirs.advance(x_theirs, u, NO_RATE, NO_FORCE)
-        worst = max(worst, float(np.max(np.abs(x_ours - x_theirs))))
-    assert worst < 1e-6
+    both nonlinear plants, with aero and motor lag off; the path's inputs carry both plants hundreds
+    of metres away, tumbling, which makes the check strict."""
+    inputs = simulate(make_case(reference=reference, parameters={"mass": mass})).input[:-1]
+    difference, largest = open_loop_difference(QuadParams(mass=mass), inputs, 0.2)
+    assert difference < 1e-6
+    assert largest > (100.0 if reference["kind"] == "path3d" else 0.9)

@@ -133,3 +133,22 @@ def from_rotorpy(state: dict, near: np.ndarray) -> np.ndarray:
     x[POSITION], x[VELOCITY], x[RATES] = state["x"], state["v"], state["w"]
     x[ANGLES] = euler_from_quaternion(state["q"], near)
     return x
+
+
+def open_loop_difference(params: QuadParams, inputs: np.ndarray, ts: float) -> tuple[float, float]:
+    """The cross-check: quadstudy's NonlinearPlant and rotorpy (aero and motor lag off) driven from
+    hover by the same inputs (K, 4) N held over ``ts`` s each. Returns (the largest absolute state
+    difference over the run, the largest absolute state entry of our plant), in state units."""
+    from quadstudy.vehicle.plants import NonlinearPlant
+
+    model = LinearModel.at_hover(params, ts)
+    ours, theirs = NonlinearPlant(model, None), RotorpyPlant(model, RotorpyPlantSpec(kind="rotorpy", aero=False,
+                                                                                     motor_lag=False))
+    x_ours, x_theirs, no_rate, no_force = np.zeros(12), np.zeros(12), np.zeros(0), np.zeros(3)
+    difference = largest = 0.0
+    for u in inputs:
+        x_ours = ours.advance(x_ours, u, no_rate, no_force)
+        x_theirs = theirs.advance(x_theirs, u, no_rate, no_force)
+        difference = max(difference, float(np.max(np.abs(x_ours - x_theirs))))
+        largest = max(largest, float(np.max(np.abs(x_ours))))
+    return difference, largest
