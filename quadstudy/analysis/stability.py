@@ -24,7 +24,7 @@ from quadstudy.controllers.statuses import NO_QP, USABLE_STEPS
 from quadstudy.results.atomic import write_atomic
 from quadstudy.results.layout import SUMMARY_FILE
 from quadstudy.results.mcaplog import read_case_log, to_trajectory
-from quadstudy.results.trajectory import Trajectory
+from quadstudy.results.trajectory import STOPPED_STATUSES, Trajectory
 from quadstudy.study.case import CaseSpec
 
 #: "growing": the final position error exceeds this many times the largest error of the first half
@@ -179,7 +179,7 @@ def is_fixed_point(trajectory: Trajectory) -> bool:
 
 def verdict(row: dict, trajectory: Trajectory) -> str:
     """One of ``VERDICTS`` for a stability row (``stability_row``) and its trajectory."""
-    if row["status"] in ("diverged", "lost"):
+    if row["status"] in STOPPED_STATUSES:
         return row["status"]
     error = position_error(trajectory)
     if error.size >= 2:
@@ -205,7 +205,7 @@ def stability_row(record: CaseRecord) -> dict:
         setup=record.setup,
         reference=record.reference_label,
         fixed_point=is_fixed_point(traj),
-        last_logged_s=float(traj.time[-1]) if traj.status in ("diverged", "lost") and traj.samples else math.nan,
+        last_logged_s=float(traj.time[-1]) if traj.status in STOPPED_STATUSES and traj.samples else math.nan,
         fallback_steps=int(fallback.size),
         first_fallback_s=float(traj.time[fallback[0]]) if fallback.size else math.nan,
         final_error_m=float(error[-1]) if error.size else math.nan,

@@ -1,8 +1,8 @@
 """Figure builders: each takes cases read from their MCAP logs and returns a Figure.
 
 Every line drawn is a logged series (sample times on x, the logged values on y; held inputs as
-steps), so a figure can be checked against its log. A case that diverged is drawn up to its last
-logged sample, marked with a red X and "diverged" in its legend entry.
+steps), so a figure can be checked against its log. A case that diverged (or was lost) is drawn up
+to its last logged sample, marked with a red X and "diverged" (or "lost") in its legend entry.
 """
 
 from __future__ import annotations
@@ -33,7 +33,12 @@ from quadstudy.plots.style import (
     new_figure,
     styled,
 )
-from quadstudy.results.trajectory import FORCE_NAMES, INPUT_NAMES, OUTPUT_NAMES
+from quadstudy.results.trajectory import (
+    FORCE_NAMES,
+    INPUT_NAMES,
+    OUTPUT_NAMES,
+    STOPPED_STATUSES,
+)
 from quadstudy.study.case import CaseSpec
 
 OUTPUT_INDEX = {name: i for i, name in enumerate(OUTPUT_NAMES)}
@@ -82,9 +87,10 @@ def case_label(record: CaseRecord) -> str:
 
 
 def _diverged_note(record: CaseRecord) -> str:
-    if record.trajectory.status != "diverged":
+    status = record.trajectory.status
+    if status not in STOPPED_STATUSES:
         return ""
-    return f" (diverged after t = {record.trajectory.time[-1]:.1f} s)"
+    return f" ({status} after t = {record.trajectory.time[-1]:.1f} s)"
 
 
 def _series(ax: Axes, record: CaseRecord, values: np.ndarray, label: str, t_max: float | None = None,
@@ -94,7 +100,7 @@ def _series(ax: Axes, record: CaseRecord, values: np.ndarray, label: str, t_max:
     time = record.trajectory.time
     keep = slice(None) if t_max is None else time <= t_max + 1e-9
     (line,) = ax.plot(time[keep], values[keep], label=label + (_diverged_note(record) if note else ""), **style)
-    if record.trajectory.status == "diverged" and t_max is None and len(time):
+    if record.trajectory.status in STOPPED_STATUSES and t_max is None and len(time):
         ax.plot(time[-1:], values[-1:], **DIVERGED_MARKER)
     return line
 
@@ -384,7 +390,7 @@ def xy_figure(record: CaseRecord, title: str | None = None) -> Figure:
     ax.plot(*position.T, label=case_label(record) + _diverged_note(record), color=SERIES_COLORS[0])
     ax.plot(*position[:1].T, "o", color="black", markersize=4, label="start")
     ax.plot(*position[-1:].T, "s", color=SERIES_COLORS[0], markersize=4, label="end")
-    if record.trajectory.status == "diverged":
+    if record.trajectory.status in STOPPED_STATUSES:
         ax.plot(*position[-1:].T, **DIVERGED_MARKER)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(AXIS_LABELS["x"])
@@ -515,7 +521,7 @@ def _rmse_panel(ax: Axes, records: list[CaseRecord], t_max: float | None) -> Non
     horizons = [r.horizon for r in records]
     window = [r.trajectory.time <= t_max + 1e-9 if t_max is not None else slice(None) for r in records]
     flown = [(r.trajectory.outputs[keep, :3], r.trajectory.reference[keep, :3]) for r, keep in zip(records, window)]
-    diverged = np.array([r.trajectory.status == "diverged" for r in records])
+    diverged = np.array([r.trajectory.status in STOPPED_STATUSES for r in records])
     series = {name: [metrics.rmse(y[:, i], ref[:, i]) for y, ref in flown] for i, name in enumerate("xyz")}
     series["position"] = [float(np.sqrt(np.mean(np.sum((y - ref) ** 2, axis=1)))) for y, ref in flown]
     for (name, values), color in zip(series.items(), SERIES_COLORS):
@@ -546,12 +552,12 @@ def stability_overview_figure(rows: list[dict], title: str) -> Figure:
         color = VERDICT_COLORS[row["verdict"]]
         ax.add_patch(_cell_patch(j, i, color))
         extra = [f"○ {row['fallback_steps']}"] if row["fallback_steps"] else []
-        if row["status"] == "diverged":
+        if row["status"] in STOPPED_STATUSES:
             extra.append(f"≤ {row['last_logged_s']:.1f} s")
         lines = [f"{row['vstar_increases']} / {row['lyapunov_violations']}"] + ([", ".join(extra)] if extra else [])
         text = "\n".join(lines)
         ax.text(j, i, text, ha="center", va="center", fontsize=7.5,
-                color="white" if row["verdict"] == "diverged" else "black")
+                color="white" if row["verdict"] in STOPPED_STATUSES else "black")
     ax.set_xlim(-0.5, len(horizons) - 0.5)
     ax.set_ylim(len(setups) - 0.5, -0.5)
     ax.set_xticks(range(len(horizons)), [f"N = {n}" for n in horizons])

@@ -52,6 +52,7 @@ VERDICT_COLORS = {
     "not converging": "#fdae61",
     "growing": "#f46d43",
     "diverged": "#a50026",
+    "lost": "#d73027",
 }
 
 TIME_LABEL = "time t (s)"

@@ -21,7 +21,7 @@ from quadstudy.controllers.statuses import SOFT
 from quadstudy.report import published
 from quadstudy.report.collect import ProfileResults, how_to_get
 from quadstudy.results.mcaplog import to_trajectory
-from quadstudy.results.trajectory import Trajectory
+from quadstudy.results.trajectory import STOPPED_STATUSES, Trajectory
 from quadstudy.study.case import CaseSpec
 from quadstudy.vehicle.plant_specs import plant_label
 
@@ -395,7 +395,7 @@ def diverged_table(results: ProfileResults) -> Table:
     sizes = {len(group) for group in groups.values()}
     cells = []
     for (terminal, horizon), group in groups.items():
-        diverged = group[group["status"].isin(STOPPED)]
+        diverged = group[group["status"].isin(STOPPED_STATUSES)]
         cells.append(Cell("diverged", terminal, str(horizon), int(len(diverged)), None, results.profile, "stability",
                           ";".join(diverged["case_id"]), note="" if len(sizes) == 1 else f"of {len(group)} cases"))
     columns = [str(horizon) for horizon in horizons]
@@ -406,9 +406,6 @@ def diverged_table(results: ProfileResults) -> Table:
                          if len(sizes) == 1 else ""])
     return _finish(table, results, "stability")
 
-
-#: Case statuses of a run that stopped early: the state left divergence_limit, or the position tracking_limit.
-STOPPED = ("diverged", "lost")
 
 TABLE_BUILDERS = (table1, table2, table3, table4, disturbance_table, stability_table, diverged_table)
 

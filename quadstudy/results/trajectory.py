@@ -19,6 +19,8 @@ FORCE_NAMES = ("fx", "fy", "fz")
 #: the divergence limit (the trajectory stops at the last good sample); ``lost``: the position error
 #: left the case's tracking limit (stops alike); ``failed``: the case raised.
 CASE_STATUSES = ("ok", "diverged", "lost", "failed")
+#: The statuses of a run that stopped early, its trajectory ending at the last good sample.
+STOPPED_STATUSES = ("diverged", "lost")
 
 
 @dataclass
