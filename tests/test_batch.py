@@ -255,3 +255,26 @@ def test_schema_describes_study_files():
     assert mpc["backend"]["enum"] == list(REGISTRY) and "soft" in mpc["fallback"]["enum"]
     for path in (REPO / "studies").glob("*.yaml"):  # the shipped studies use the schema's top-level keys
         assert set(yaml.safe_load(path.read_text())) <= set(schema["properties"]), path.name
+
+
+ONE_THREAD = """
+from threadpoolctl import threadpool_info
+from quadstudy.run.executors import single_threaded_blas
+with single_threaded_blas():
+    import scipy.linalg.blas  # as the MPC does with its first case, after the block started
+    print(sorted({(pool["filepath"], pool["num_threads"]) for pool in threadpool_info() if pool["internal_api"] == "openblas"}))
+"""
+
+
+def test_single_threaded_blas_reaches_scipys_openblas_loaded_later():
+    """--jobs 1 runs inside single_threaded_blas; the MPC loads scipy's BLAS only with its first case,
+    and a limit set before a library loads does not reach it (a multi-threaded BLAS there made a
+    sweep's --jobs 1 run 1.5x slower)."""
+    import subprocess
+    import sys
+
+    env = {key: value for key, value in os.environ.items() if not key.endswith("_NUM_THREADS")}
+    process = subprocess.run([sys.executable, "-c", ONE_THREAD], capture_output=True, text=True, timeout=120, env=env)
+    assert process.returncode == 0, process.stderr
+    pools = eval(process.stdout.strip().splitlines()[-1])
+    assert pools and all(threads == 1 for _, threads in pools), pools

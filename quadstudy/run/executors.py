@@ -60,8 +60,9 @@ SINGLE_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_T
 
 @contextmanager
 def single_threaded_blas() -> Iterator[None]:
-    """The thread pools loaded in this process when the block starts (numpy's and scipy's OpenBLAS;
-    OpenMP only if something loaded it already) run on one thread inside it (threadpoolctl), unless
+    """The thread pools loaded in this process when the block starts (numpy's and scipy's OpenBLAS,
+    which it loads first: the MPC imports scipy only with its first case; OpenMP only if something
+    loaded it already) run on one thread inside it (threadpoolctl), unless
     the environment sets a thread count (then it is the user's choice). Multi-threaded OpenBLAS
     stalls the small products of an MPC step and speeds up nothing (docs/measurements.md, "Threads").
     (proxsuite loads libgomp with its first case, after the block starts; its dense solve starts no
@@ -69,6 +70,7 @@ def single_threaded_blas() -> Iterator[None]:
     if any(name in os.environ for name in SINGLE_THREAD_VARIABLES):
         yield
         return
+    import scipy.linalg.blas  # noqa: F401 -- scipy's own OpenBLAS, loaded now so that the limit reaches it
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
