@@ -190,7 +190,7 @@ def encode_case_log(
     channels = [_channel(topic, TOPIC_SCHEMAS[topic]["title"], _schema_data(topic), t_ns, sequence, messages)
                 for topic, messages in payloads]
     channels += _scene_channels(trajectory, t_ns, sequence, vehicle)
-    return mcap_bytes(channels, records, library=f"quadstudy/{__version__} {LIBRARY_IDENTIFIER}")
+    return mcap_bytes(channels, records, library=f"quadstudy/{__version__} (results/mcapfile.py, {LIBRARY_IDENTIFIER} records)")
 
 
 def _channel(topic: str, title: str, schema: bytes, t_ns: list[int], sequence: list[int],
