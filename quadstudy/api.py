@@ -148,19 +148,12 @@ def simulate(case: Mapping[str, Any]) -> pd.DataFrame:
     ``controller``, ...; ``id`` and ``study`` optional), simulated in this process: its trajectory
     DataFrame (``results.frame``; ``.attrs["status"]`` says whether it diverged). Raises
     ``StudyError`` for invalid settings; an error inside the simulation is raised as it is."""
-    from pydantic import ValidationError
-
     from quadstudy.results.frame import trajectory_frame
     from quadstudy.run.simulate import simulate as run_case
     from quadstudy.study.case import CaseSpec
-    from quadstudy.study.definition import DATA_SOURCE
-    from quadstudy.study.reading import check_plain_data, format_errors
+    from quadstudy.study.definition import DATA_SOURCE, validate_data
 
-    data = check_plain_data(DATA_SOURCE, {**DEFAULT_CASE, **case})
-    try:
-        spec = CaseSpec.model_validate(data, context={"directory": Path.cwd()})
-    except ValidationError as error:
-        raise StudyError(format_errors(DATA_SOURCE, error, data, CaseSpec)) from None
+    spec = validate_data(CaseSpec, {**DEFAULT_CASE, **case}, DATA_SOURCE)
     return trajectory_frame(run_case(spec), spec.id)
 
 

@@ -19,9 +19,13 @@ from quadstudy.results.atomic import shown
 from quadstudy.run.stop import EXIT_SIGINT
 from quadstudy.study.limits import (
     DEFAULT_MAX_CASES,
+    DEFAULT_MAX_FILE_BYTES,
     DEFAULT_MAX_STEPS,
     HARD_LIMITS,
+    INPUT_LIMITS,
+    InputLimits,
     Limits,
+    machine_max_horizon,
 )
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -98,12 +102,22 @@ def _count(number: int, noun: str) -> str:
     return f"{number} {noun}" + ("" if number == 1 else "s")
 
 
-def _load(study_file: str, limits=None):
+def _max_file_size():
+    return typer.Option(DEFAULT_MAX_FILE_BYTES, "--max-file-size", min=1,
+                        help="Refuse study files larger than this many bytes (and with more values than a tenth of it).")
+
+
+def _max_horizon():
+    return typer.Option(machine_max_horizon(), "--max-horizon", min=1,
+                        help="Refuse MPC horizons beyond this (default: what half this machine's memory holds for one case).")
+
+
+def _load(study_file: str, limits=None, inputs: InputLimits = INPUT_LIMITS):
     from quadstudy.study.definition import StudyError, StudyLimitError, load_study
     from quadstudy.study.shipped import resolve
 
     try:
-        return load_study(resolve(study_file), limits or HARD_LIMITS)
+        return load_study(resolve(study_file), limits or HARD_LIMITS, inputs)
     except StudyLimitError as error:
         _fail(error.lines if error.hard else [*error.lines, "nothing was run: raise the limit, or run with --yes"])
     except StudyError as error:
@@ -129,6 +143,8 @@ def run(
     max_cases: int = typer.Option(DEFAULT_MAX_CASES, "--max-cases", min=1, help="Refuse studies with more cases."),
     max_steps: int = typer.Option(DEFAULT_MAX_STEPS, "--max-steps", min=1,
                                   help="Refuse studies with more simulated steps (samples summed over cases)."),
+    max_file_size: int = _max_file_size(),
+    max_horizon: int = _max_horizon(),
 ) -> None:
     """Run every case of a study: one MCAP log per case and summary.csv under OUT/<study>/."""
     from quadstudy.backends import BackendError, backend_class
@@ -145,7 +161,7 @@ def run(
         _fail([f"--executor: unknown executor {executor!r}; one of {', '.join(EXECUTORS)}"])
     if scheduler is not None and executor != "dask":
         _fail(["--scheduler: only with --executor dask"])
-    study = _load(study_file, None if yes else Limits(max_cases, max_steps))
+    study = _load(study_file, None if yes else Limits(max_cases, max_steps), InputLimits(max_file_size, max_horizon))
     from quadstudy.results.layout import SUMMARY_FILE
     from quadstudy.run.runner import RunOptions, total_fallback_steps
 
@@ -192,9 +208,11 @@ def validate(
     study_file: str = typer.Argument(..., help=STUDY_HELP, metavar="STUDY"),
     max_cases: int = typer.Option(DEFAULT_MAX_CASES, "--max-cases", min=1, help="The limit run will apply."),
     max_steps: int = typer.Option(DEFAULT_MAX_STEPS, "--max-steps", min=1, help="The limit run will apply."),
+    max_file_size: int = _max_file_size(),
+    max_horizon: int = _max_horizon(),
 ) -> None:
     """Check a study file without running it (exit 2 and one line per problem if it is invalid)."""
-    study = _load(study_file)
+    study = _load(study_file, inputs=InputLimits(max_file_size, max_horizon))
     typer.echo(f"{study_file}: ok, study {study.name!r}, {_count(len(study.cases), 'case')}, {_count(study.steps, 'step')}")
     for line in study.advisories():
         typer.echo(f"note: {line}", err=True)
@@ -348,9 +366,11 @@ def bench(
     mass: float = typer.Option(20.0, "--mass", help="Mass (kg) of model and plant: 20 = Table 1, 2 = paper_match."),
     json_file: Optional[Path] = typer.Option(None, "--json", help="Also write the rows as JSON to FILE."),
     repeat: int = typer.Option(1, "--repeat", min=1, help="Runs per row; its times are the medians over them."),
+    max_horizon: int = _max_horizon(),
 ) -> None:
     """Time one closed-loop MPC step per backend and horizon on the 3-D path, beside the floor u = G x + f (the unconstrained MPC's gain)."""
     import json
+    import math
     import sys
 
     from quadstudy.backends import BackendError, available_backends, backend_class
@@ -362,6 +382,11 @@ def bench(
         _fail([f"--horizons: expected comma-separated integers, got {horizons!r}"])
     if not horizon_list or min(horizon_list) < 1:
         _fail([f"--horizons: expected positive integers, got {horizons!r}"])
+    too_long = [problem for n in horizon_list if (problem := InputLimits(max_horizon=max_horizon).horizon_problem(n))]
+    if too_long:
+        _fail([f"--horizons: {problem}" for problem in too_long])
+    if not math.isfinite(mass) or mass <= 0:
+        _fail([f"--mass: expected a positive number of kilograms, got {mass}"])
     names = [name.strip() for name in backends.split(",")] if backends else available_backends()
     problems = []
     for name in names:

@@ -48,7 +48,10 @@ def test_a_bad_dict_raises_study_error_with_the_clis_lines(tmp_path):
     bad = {"study": "x", "base": {"reference": {"kind": "figure8", "x_amplitud": 1.0}, "duration": 3.3}}
     with pytest.raises(quadstudy.StudyError) as error:
         quadstudy.load_study(bad)
-    assert error.value.lines == ["<dict>: base.reference.x_amplitud: unknown key; did you mean 'x_amplitude'?"]
+    assert error.value.lines == [  # every problem at once, each at its key
+        "<dict>: base.duration: duration 3.3 s is not a whole number of sample times of 0.2 s "
+        "(duration / sample_time = 16.5)",
+        "<dict>: base.reference.x_amplitud: unknown key; did you mean 'x_amplitude'?"]
     with pytest.raises(quadstudy.StudyError, match=r"<dict>: controller.horizon: .*greater than 0"):
         quadstudy.simulate({"controller": {"kind": "mpc", "horizon": 0}})
 

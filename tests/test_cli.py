@@ -86,7 +86,7 @@ def test_malformed_study_exits_2_with_one_line_and_writes_nothing(tmp_path):
                              capture_output=True, text=True)
     assert process.returncode == 2
     assert process.stderr.strip().splitlines() == [
-        f"{bad}: base.controller.horizon: Input should be greater than 0 (got 0)"]
+        f"{bad}: base.controller.horizon: must be greater than 0 (got 0)"]
     assert "Traceback" not in process.stderr + process.stdout
     assert not out.exists()
 

@@ -53,16 +53,16 @@ def test_paper_studies_expand(tmp_path):
 
 
 @pytest.mark.parametrize(("text", "expected"), [
-    ("study: s\nbase: {sample_time: -1}\n", "study.yaml: base.sample_time: Input should be greater than 0 (got -1)"),
+    ("study: s\nbase: {sample_time: -1}\n", "study.yaml: base.sample_time: must be greater than 0 (got -1)"),
     ("study: s\nbase: {controller: {kind: mpc, horizn: 3}}\n",
      "study.yaml: base.controller.horizn: unknown key; did you mean 'horizon'?"),
-    ("study: s\nmatrix: {horizon: [5, 0]}\n", "study.yaml: matrix.horizon[1]: Input should be greater than 0 (got 0)"),
-    ("study: s\nmatrix: {backend: [gurobi]}\n", "study.yaml: matrix.backend[0]: Input should be 'proxsuite', 'cvxpy' or 'daqp'"),
-    ("study: s\nmatrix: {horizon: []}\n", "study.yaml: matrix.horizon: List should have at least 1 item"),
-    ("study: s\nbase: {parameters: {mass: -2}}\n", "study.yaml: base.parameters.mass: Input should be greater than 0"),
-    ("study: s\nbase: {reference: {kind: spiral}}\n", "study.yaml: base.reference: Input tag 'spiral' found"),
-    ("base: {}\n", "study.yaml: study: Field required"),
-    ("study: s\nbase: {controller: {kind: mpc, horizon: 2.5}}\n", "study.yaml: base.controller.horizon: Input should be a valid integer"),
+    ("study: s\nmatrix: {horizon: [5, 0]}\n", "study.yaml: matrix.horizon[1]: must be greater than 0 (got 0)"),
+    ("study: s\nmatrix: {backend: [gurobi]}\n", "study.yaml: matrix.backend[0]: expected one of 'proxsuite', 'cvxpy', 'daqp', got the string 'gurobi'"),
+    ("study: s\nmatrix: {horizon: []}\n", "study.yaml: matrix.horizon: expected at least 1 entry, got 0"),
+    ("study: s\nbase: {parameters: {mass: -2}}\n", "study.yaml: base.parameters.mass: must be greater than 0 (got -2)"),
+    ("study: s\nbase: {reference: {kind: spiral}}\n", "study.yaml: base.reference.kind: unknown kind 'spiral' (kinds: hover"),
+    ("base: {}\n", "study.yaml: study: missing (required)"),
+    ("study: s\nbase: {controller: {kind: mpc, horizon: 2.5}}\n", "study.yaml: base.controller.horizon: expected a whole number, got the number 2.5"),
     ("study: s\nbase:\n  duration: [1\n", "study.yaml:4: invalid YAML"),
     ("- just\n- a list\n", "study.yaml: expected a mapping"),
 ])
@@ -80,7 +80,7 @@ def test_every_problem_is_reported(tmp_path):
 
 def test_yaml_is_data_not_code(tmp_path):
     lines = errors(tmp_path, "study: !!python/object/apply:os.system ['echo hi']\n")
-    assert "invalid YAML" in lines[0]
+    assert "tag !!python/object/apply:os.system is not allowed" in lines[0]
 
 
 # --- the corpus of bad study files ---------------------------------------------------------------

@@ -43,8 +43,9 @@ class CaseSettings(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    duration: PositiveFloat = Field(20.0, description="simulated time T (s)")
+    # sample_time first: duration's check (a whole number of samples) reads it, and is reported at duration
     sample_time: PositiveFloat = Field(0.2, description="Ts (s)")
+    duration: PositiveFloat = Field(20.0, validate_default=True, description="simulated time T (s)")
     plant: PlantSpec = Field("linear", description="linear | nonlinear | rotorpy | {kind: rotorpy, aero, motor_lag}")
     parameters: ParameterOverrides = Field(default_factory=ParameterOverrides)
     initial_state: dict[StateName, float] = Field(default_factory=dict)
@@ -64,20 +65,20 @@ class CaseSettings(BaseModel):
     def _plant_string(cls, value):
         return plant_spec(value)
 
-    @field_validator("sample_time")
+    @field_validator("duration")
     @classmethod
-    def _grid(cls, sample_time: float, info: ValidationInfo) -> float:
+    def _grid(cls, duration: float, info: ValidationInfo) -> float:
         """duration must be a whole number (>= 1) of sample times, and not more than MAX_SAMPLES."""
-        duration = info.data.get("duration")
-        if duration is None:  # duration itself is invalid (reported on its own)
-            return sample_time
+        sample_time = info.data.get("sample_time")
+        if sample_time is None:  # sample_time itself is invalid (reported on its own)
+            return duration
         steps = duration / sample_time
         if steps > MAX_SAMPLES:
             raise ValueError(f"duration / sample_time = {steps:.6g} exceeds {MAX_SAMPLES} samples")
         if round(steps) < 1 or abs(steps - round(steps)) > GRID_TOLERANCE * max(1.0, steps):
             raise ValueError(f"duration {duration:g} s is not a whole number of sample times of {sample_time:g} s "
                              f"(duration / sample_time = {steps:.6g})")
-        return sample_time
+        return duration
 
     @property
     def samples(self) -> int:

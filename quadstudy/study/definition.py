@@ -29,6 +29,7 @@ import hashlib
 import itertools
 import json
 import math
+from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,13 +51,9 @@ from quadstudy.naming import Name
 from quadstudy.signals.disturbances import Disturbance
 from quadstudy.signals.references import Reference
 from quadstudy.study.case import CaseSettings, CaseSpec
-from quadstudy.study.limits import HARD_LIMITS, Limits
-from quadstudy.study.reading import (
-    StudyError,
-    check_plain_data,
-    format_errors,
-    read_yaml,
-)
+from quadstudy.study.limits import HARD_LIMITS, INPUT_LIMITS, InputLimits, Limits
+from quadstudy.study.messages import format_errors
+from quadstudy.study.reading import StudyError, data_problems, read_yaml
 from quadstudy.vehicle.params import ParameterOverrides
 from quadstudy.vehicle.plant_specs import (
     PlantSpec,
@@ -208,25 +205,24 @@ class Study:
 DATA_SOURCE = Path("<dict>")
 
 
-def load_study(source: str | Path | Mapping[str, Any], limits: Limits = HARD_LIMITS) -> Study:
+def load_study(source: str | Path | Mapping[str, Any], limits: Limits = HARD_LIMITS,
+               inputs: InputLimits = INPUT_LIMITS) -> Study:
     """Read, validate and expand a study file (and the files it includes), or a mapping with a study
-    file's keys. Raises ``StudyError`` (``StudyLimitError`` when it expands beyond ``limits``)."""
+    file's keys. Raises ``StudyError`` with every problem of the files at once (``StudyLimitError``
+    when it expands beyond ``limits``); ``inputs``: how large a file and a horizon may be."""
     if isinstance(source, Mapping):
         path = DATA_SOURCE
-        spec = _validate_spec(check_plain_data(path, dict(source)), path)
+        spec = _validate_spec(dict(source), [], path)
     else:
         path = Path(source)
-        spec = _read_spec(path)
+        spec = _read_spec(path, inputs)
     if spec.include:
         if spec.matrix.model_fields_set or "base" in spec.model_fields_set:
             raise StudyError([f"{path}: include: a study with include cannot also have base or matrix"])
-        parts = [(_read_spec(source, path, f"include[{i}]"), source)
-                 for i, source in enumerate(_included(path, name) for name in spec.include)]
-        nested = [f"{p}: include: included studies cannot include further" for s, p in parts if s.include]
-        if nested:
-            raise StudyError(nested)
+        parts = _read_included(path, spec.include, inputs)
     else:
         parts = [(spec, path)]
+    _check_horizons(parts, inputs)
     _check_size(parts, path, limits)
     cases = [case for part, source in parts for case in expand(part, source, spec.profile, spec.overrides)]
     _check_unique(cases, path)
@@ -239,26 +235,90 @@ def load_study(source: str | Path | Mapping[str, Any], limits: Limits = HARD_LIM
     return study
 
 
-def _included(path: Path, name: str) -> Path:
-    return (path.parent / name).resolve() if not Path(name).is_absolute() else Path(name)
+def _read_included(path: Path, names: list[str], inputs: InputLimits) -> list[tuple[StudyFile, Path]]:
+    """The included files, validated; the problems of all of them at once."""
+    parts, lines = [], []
+    for index, name in enumerate(names):
+        try:
+            source = _included(path, f"include[{index}]", name)
+            part = _read_spec(source, inputs)
+        except StudyError as error:
+            lines.extend(error.lines)
+            continue
+        if part.include:
+            lines.append(f"{source}: include: included studies cannot include further")
+        parts.append((part, source))
+    if lines:
+        raise StudyError(list(dict.fromkeys(lines)))
+    return parts
 
 
-def _read_spec(path: Path, parent: Path | None = None, key: str = "") -> StudyFile:
-    """The validated content of one file; ``parent``/``key``: the file and key that include it."""
-    if parent is not None and not path.is_file():
-        raise StudyError([f"{parent}: {key}: no such study file: {path}"])
-    return _validate_spec(read_yaml(path), path)
+def _included(path: Path, key: str, name: str) -> Path:
+    """The file an include entry names (relative to the including file), which must exist."""
+    if "\0" in name:
+        raise StudyError([f"{path}: {key}: the path contains a NUL character"])
+    try:
+        source = (path.parent / name).resolve()
+        exists = source.exists()
+    except (RuntimeError, OSError):  # a link loop (RuntimeError before Python 3.13)
+        raise StudyError([f"{path}: {key}: cannot read {name}: a link loop"]) from None
+    if not exists:
+        raise StudyError([f"{path}: {key}: no such study file: {source}"])
+    return source
 
 
-def _validate_spec(data: Any, path: Path) -> StudyFile:
-    """The study file's content validated; relative paths in it are relative to ``path``'s folder."""
+def _read_spec(path: Path, inputs: InputLimits) -> StudyFile:
+    """The validated content of one file; every problem of it at once (``StudyError``)."""
+    return _validate_spec(*read_yaml(path, inputs), path)
+
+
+def _validate_spec(data: Any, problems: list[str], path: Path) -> StudyFile:
+    """The study file's content validated, with the ``problems`` found while reading it (all are
+    reported at once); relative paths in it are relative to ``path``'s folder."""
     if not isinstance(data, dict):
         got = "an empty file" if data is None else f"a {type(data).__name__}"
-        raise StudyError([f"{path}: expected a mapping with at least the key 'study', got {got}"])
+        raise StudyError([*problems, f"{path}: expected a mapping with at least the key 'study', got {got}"])
+    return validate_data(StudyFile, data, path, problems, path.parent)
+
+
+def validate_data(model: type[BaseModel], data: dict, source: Path, problems: list[str] = (),
+                  directory: Path | None = None) -> Any:
+    """``model`` from plain data without coercion: a boolean or a string is not a number, a number is
+    not a string (pydantic's strict JSON mode, where a list may stand for a tuple); every number
+    finite. ``StudyError`` with ``problems`` (found while reading ``source``) and every problem of the
+    data at once, each at its key. ``directory``: where relative paths in the data start. ``data``
+    given in Python may hold numpy scalars (their values are taken) but no other objects."""
+    lines = [*problems, *(f"{source}: {key}: {problem}" for key, problem in data_problems(data))]
     try:
-        return StudyFile.model_validate(data, context={"directory": path.parent})
+        text = json.dumps(data, default=_plain_scalar)
+    except (TypeError, ValueError) as error:  # an object, or a structure that contains itself
+        raise StudyError([*lines, f"{source}: {error}"]) from None
+    try:
+        validated = model.model_validate_json(text, strict=True, context={"directory": directory or Path.cwd()})
     except ValidationError as error:
-        raise StudyError(format_errors(path, error, data, StudyFile)) from None
+        lines += format_errors(source, error, data, model)
+    if lines:
+        raise StudyError(list(dict.fromkeys(lines)))
+    return validated
+
+
+def _plain_scalar(value: Any) -> Any:
+    if hasattr(value, "item") and getattr(value, "shape", None) == ():  # numpy scalars
+        return value.item()
+    raise TypeError(f"a value of type {type(value).__name__} ({value!r:.40}) is not plain data")
+
+
+def _check_horizons(parts: list[tuple[StudyFile, Path]], inputs: InputLimits) -> None:
+    """Every MPC horizon the files give within ``inputs.max_horizon``, before anything is built."""
+    lines = []
+    for spec, source in parts:
+        given = [("base.controller.horizon", spec.base.controller)]
+        given += [(f"matrix.controller[{i}].horizon", c) for i, c in enumerate(spec.matrix.controller)]
+        horizons = [(key, c.horizon) for key, c in given if c.kind == "mpc"]
+        horizons += [(f"matrix.horizon[{i}]", n) for i, n in enumerate(spec.matrix.horizon)]
+        lines += [f"{source}: {key}: {problem}" for key, n in horizons if (problem := inputs.horizon_problem(n))]
+    if lines:
+        raise StudyError(lines)
 
 
 def _present_axes(spec: StudyFile) -> list[tuple[str, list]]:
@@ -373,8 +433,7 @@ def _apply_overrides(settings: dict, overrides: list[Override]) -> dict:
 
 
 def _check_unique(cases: list[CaseSpec], path: Path) -> None:
-    ids = [case.id for case in cases]
-    duplicates = sorted({i for i in ids if ids.count(i) > 1})
+    duplicates = sorted(case_id for case_id, n in Counter(case.id for case in cases).items() if n > 1)
     if duplicates:
         raise StudyError([f"{path}: two cases share the id {i!r}: give the included studies distinct names"
                           for i in duplicates])

@@ -1,267 +1,246 @@
-"""Reading study files as plain data and saying what is wrong with them, one line per problem.
+"""Reading a study file as plain data, in bounded time and memory whatever the file holds.
 
-- ``read_yaml``: YAML through the safe loader only (no tags that build objects), with ``1e-9`` read as
-  a number (as YAML 1.2 does; PyYAML alone gives a string), refusing a key given twice in one mapping (PyYAML would keep the last one silently), numbers that are not finite
-  (``.nan``, ``.inf``) and documents that alias-expand beyond ``MAX_VALUES`` values. A syntax error
-  names its line.
-- ``format_errors``: a pydantic ``ValidationError`` as ``file: key.path: message`` lines, the key path
-  as written in the file; an unknown key gets the closest key valid at that place ("did you mean"),
-  else the keys valid there; an unknown kind or choice gets the closest valid one.
+``read_yaml(path, limits)`` returns the data and the problems found in it (one line each, reported with
+the validation errors, so that every problem of a file is reported at once); a file that cannot be
+read as YAML at all raises ``StudyError`` with one line.
+
+- Only a regular file is read (a FIFO, device or folder is refused before reading, so a link to
+  ``/dev/zero`` cannot fill memory), and at most ``InputLimits.max_file_bytes``.
+- YAML 1.2 core schema: ``yes``/``no``/``on``/``off`` are strings, not booleans; ``1:30`` is a string,
+  not 90 (YAML 1.1's base 60); ``017`` is 17; ``1e-9`` and ``1.0e400`` are numbers (the latter not
+  finite, so refused); no timestamps. Only the core tags are accepted (no ``!!set``, whose order varies
+  between runs, no ``!!python/...``). Integers have at most ``MAX_INT_DIGITS`` digits.
+- While the document is composed, before any value is built: nesting deeper than ``MAX_DEPTH``, more
+  than ``InputLimits.max_values`` values (aliases counted as what they expand to), and an alias inside
+  the node it names (``&a [*a]``) stop the reading with one line, so no input can take long or recurse.
+- Problems of the data: a key given twice in one mapping (PyYAML would keep the last one silently),
+  a key that is not a string, a number that is not finite (``data_problems``).
 """
 
 from __future__ import annotations
 
-import difflib
+import errno
 import math
+import os
 import re
-import types
-import typing
+import stat
 from pathlib import Path
-from typing import Any, Literal, Union, get_args, get_origin
+from typing import Any, ClassVar
 
 import yaml
-from pydantic import BaseModel, ValidationError
+from yaml.composer import Composer
+from yaml.constructor import ConstructorError, SafeConstructor
+from yaml.events import AliasEvent, CollectionStartEvent
+from yaml.resolver import BaseResolver
 
 from quadstudy.errors import QuadstudyError
-from quadstudy.naming import NAME_PATTERN
+from quadstudy.study.limits import INPUT_LIMITS, InputLimits
 
-#: A study file may hold at most this many values (scalars and containers, aliases expanded).
-MAX_VALUES = 1_000_000
+#: Deeper nesting than this is refused while reading (a study file needs about 6 levels).
+MAX_DEPTH = 50
+#: An integer with more digits is refused (Python itself stops at 4,300; no setting needs 20).
+MAX_INT_DIGITS = 100
+_CORE = "tag:yaml.org,2002:"
+_NON_REGULAR = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
 
 
 class StudyError(QuadstudyError):
     """Invalid study input. ``lines``: one message per problem, each naming file and key path."""
 
 
-# --- YAML ---------------------------------------------------------------------------------------
+class _Refused(yaml.MarkedYAMLError):
+    """Valid YAML that a study file may not hold (too deep, too many values, a tag, a huge integer)."""
 
-class _Loader(yaml.SafeLoader):
-    """The safe loader, recording every key that a mapping repeats (with both lines)."""
+    def __init__(self, problem: str, mark) -> None:
+        super().__init__(None, None, problem, mark)
 
-    def __init__(self, stream) -> None:
-        super().__init__(stream)
-        self.duplicates: list[tuple[int, str, int]] = []
+
+# --- YAML 1.2 core schema -----------------------------------------------------------------------
+
+class _CoreResolver(BaseResolver):
+    """Plain scalars resolved as YAML 1.2's core schema does (plus ``<<`` merge keys)."""
+
+
+for _tag, _pattern, _first in (
+        ("null", r"~|null|Null|NULL|", ["~", "n", "N", ""]),
+        ("bool", r"true|True|TRUE|false|False|FALSE", list("tTfF")),
+        ("int", r"[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+", list("-+0123456789")),
+        ("float", r"[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN)",
+         list("-+0123456789.")),
+        ("merge", r"<<", ["<"])):
+    _CoreResolver.add_implicit_resolver(_CORE + _tag, re.compile(f"^(?:{_pattern})$"), _first)
+
+
+class _BoundedComposer(Composer):
+    """The composer, counting values (aliases as what they expand to) and depth as it goes."""
+
+    def bound(self, max_values: int) -> None:
+        self.max_values, self.values, self.depth = max_values, 0, 0
+        self.open_anchors: set[str] = set()
+        self.anchor_sizes: dict[str, int] = {}
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, AliasEvent):
+            if event.anchor in self.open_anchors:
+                raise _Refused(f"alias *{event.anchor} is inside the node it names (a recursive alias)",
+                              event.start_mark)
+            self._count(self.anchor_sizes.get(event.anchor, 1), event)
+            return super().compose_node(parent, index)
+        before = self.values
+        self._count(1, event)
+        nested = isinstance(event, CollectionStartEvent)
+        if nested:
+            self.depth += 1
+            if self.depth > MAX_DEPTH:
+                raise _Refused(f"nested deeper than {MAX_DEPTH} levels", event.start_mark)
+        if event.anchor is not None:
+            self.open_anchors.add(event.anchor)
+        node = super().compose_node(parent, index)
+        if event.anchor is not None:
+            self.open_anchors.discard(event.anchor)
+            self.anchor_sizes[event.anchor] = self.values - before
+        self.depth -= nested
+        return node
+
+    def _count(self, values: int, event) -> None:
+        self.values += values
+        if self.values > self.max_values:
+            raise _Refused(f"more than {self.max_values} values (aliases expanded; the limit follows "
+                          "--max-file-size)", event.start_mark)
+
+
+class _CoreConstructor(SafeConstructor):
+    """The safe constructor for the core tags only; records repeated and non-string keys."""
+
+    yaml_constructors: ClassVar[dict] = {_CORE + tag: SafeConstructor.yaml_constructors[_CORE + tag]
+                         for tag in ("null", "bool", "float", "str", "seq", "map")}
+    yaml_multi_constructors: ClassVar[dict] = {}
+
+    def construct_yaml_int(self, node) -> int:
+        text = self.construct_scalar(node)
+        sign, digits = (-1, text[1:]) if text[:1] == "-" else (1, text.lstrip("+"))
+        if len(digits) > MAX_INT_DIGITS:
+            raise _Refused(f"an integer of {len(digits)} digits (at most {MAX_INT_DIGITS})", node.start_mark)
+        base = {"0x": 16, "0o": 8}.get(digits[:2], 10)
+        return sign * int(digits[2:] if base != 10 else digits, base)
+
+    def construct_undefined(self, node):
+        tag = node.tag.replace(_CORE, "!!")
+        raise _Refused(f"tag {tag} is not allowed: a study file holds mappings, lists, strings, numbers, "
+                       "true/false and null", node.start_mark)
+
+    def construct_object(self, node, deep=False):
+        try:
+            return super().construct_object(node, deep)
+        except (ValueError, KeyError, TypeError) as error:  # e.g. '!!float abc', '!!bool maybe'
+            raise ConstructorError(None, None, f"cannot read {node.value!r} as {node.tag.replace(_CORE, '!!')} "
+                                   f"({error})", node.start_mark) from None
 
     def construct_mapping(self, node, deep=False):
         first_line: dict[Any, int] = {}
         for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":  # '<<: *base' entries may be overridden
+            if key_node.tag == _CORE + "merge":  # '<<: *base' entries may be overridden
                 continue
             key = self.construct_object(key_node, deep=True)
             line = key_node.start_mark.line + 1
-            if not isinstance(key, typing.Hashable):
-                continue  # the safe loader itself says what is wrong with such a key
-            if key in first_line:
-                self.duplicates.append((line, str(key), first_line[key]))
+            if not isinstance(key, str):
+                self.problems.append((line, f"key {key!r} is not a string (keys are names; quote it)"))
+            elif key in first_line:
+                self.problems.append((line, f"duplicate key {key!r} (first given on line {first_line[key]})"))
             else:
                 first_line[key] = line
         return super().construct_mapping(node, deep)
 
 
-# YAML 1.1 (PyYAML) reads 1e-9 and 1e3 as strings: a float needs a dot there. Study files are full of
-# such numbers (tolerances in solver_settings, weights), so they are read as YAML 1.2 does: floats.
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"), list("-+0123456789"))
+_CoreConstructor.add_constructor(_CORE + "int", _CoreConstructor.construct_yaml_int)
+_CoreConstructor.add_constructor(None, _CoreConstructor.construct_undefined)
 
 
-def read_yaml(path: Path) -> Any:
-    """Safe-load one YAML file; a syntax error becomes ``file:line: ...``; see the module docstring."""
+class _Loader(yaml.reader.Reader, yaml.scanner.Scanner, yaml.parser.Parser, _BoundedComposer,
+              _CoreConstructor, _CoreResolver):
+    def __init__(self, text: str, max_values: int) -> None:
+        yaml.reader.Reader.__init__(self, text)
+        yaml.scanner.Scanner.__init__(self)
+        yaml.parser.Parser.__init__(self)
+        Composer.__init__(self)
+        SafeConstructor.__init__(self)
+        BaseResolver.__init__(self)
+        self.bound(max_values)
+        self.problems: list[tuple[int, str]] = []
+
+
+# --- reading ------------------------------------------------------------------------------------
+
+def read_yaml(path: Path, limits: InputLimits = INPUT_LIMITS) -> tuple[Any, list[str]]:
+    """(data, problem lines) of one YAML file; see the module docstring. Raises ``StudyError`` when
+    the file cannot be read or parsed."""
+    text = _read_text(path, limits.max_file_bytes)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise StudyError([f"{path}: cannot read: {error.strerror or error}"]) from None
-    except UnicodeDecodeError as error:
-        raise StudyError([f"{path}: not UTF-8 text: {error.reason} at byte {error.start}"]) from None
-    loader = _Loader(text)
+        loader = _Loader(text, limits.max_values)
+    except yaml.reader.ReaderError as error:  # the reader checks every character first
+        line = text.count("\n", 0, error.position) + 1
+        raise StudyError([(f"{path}:{line}: invalid YAML: character U+{error.character:04X} is not allowed "
+                           "(control characters other than tab and line breaks)")]) from None
     try:
         data = loader.get_single_data()
+    except _Refused as error:
+        raise StudyError([f"{path}:{error.problem_mark.line + 1}: {error.problem}"]) from None
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark
         where = f"{path}:{mark.line + 1}" if mark else str(path)
         raise StudyError([f"{where}: invalid YAML: {error.problem or error}"]) from None
     except yaml.YAMLError as error:
-        raise StudyError([f"{path}: invalid YAML: {error}"]) from None
+        raise StudyError([f"{path}: invalid YAML: {' '.join(str(error).split())}"]) from None
     finally:
         loader.dispose()
-    if loader.duplicates:
-        raise StudyError([f"{path}:{line}: duplicate key {key!r} (first given on line {first})"
-                          for line, key, first in sorted(set(loader.duplicates))])
-    return check_plain_data(path, data)
+    problems = [f"{path}:{line}: {problem}" for line, problem in sorted(set(loader.problems))]
+    return data, problems + [f"{path}: {key}: {problem}" for key, problem in data_problems(data)]
 
 
-def check_plain_data(path: Path, data: Any) -> Any:
-    """``data`` if it holds finite numbers only and is not too large; else ``StudyError`` naming the
-    keys (for a study given as data, as for one read from a file)."""
-    problems = _plain_data_problems(data)
-    if problems:
-        raise StudyError([f"{path}: {problem}" for problem in problems])
-    return data
+def _read_text(path: Path, max_bytes: int) -> str:
+    """The file's text: a regular file of at most ``max_bytes`` bytes, opened without blocking (a
+    FIFO with no writer would block ``open``), checked on the open descriptor (no race with a rename)."""
+    try:
+        descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOCTTY", 0))
+    except OSError as error:
+        reason = "a link loop" if error.errno == errno.ELOOP else error.strerror or str(error)
+        raise StudyError([f"{path}: cannot read: {reason}"]) from None
+    except ValueError:  # an embedded NUL
+        raise StudyError([f"{path!s:.200}: cannot read: the path contains a NUL character"]) from None
+    with os.fdopen(descriptor, "rb") as file:
+        mode = os.fstat(descriptor)
+        kind = next((name for test, name in _NON_REGULAR if test(mode.st_mode)), None)
+        if kind is not None:
+            raise StudyError([f"{path}: not a regular file ({kind}): a study file is a YAML file"])
+        content = file.read(max_bytes + 1)
+    if len(content) > max_bytes:
+        raise StudyError([f"{path}: more than {max_bytes} bytes, the limit for a study file (--max-file-size)"])
+    try:
+        return content.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise StudyError([f"{path}: not UTF-8 text: {error.reason} at byte {error.start}"]) from None
 
 
-def _plain_data_problems(data: Any) -> list[str]:
-    """Non-finite numbers (with their key paths), or a document too large once aliases expand."""
-    problems, stack, count = [], [((), data)], 0
+def data_problems(data: Any) -> list[tuple[str, str]]:
+    """(key path, problem) for every number that is not finite in plain data (dicts, lists, scalars),
+    the rule every numeric field and list entry of a study obeys. Also the check of a study given as
+    a dict in Python, which no YAML reading bounded: it refuses more than ``MAX_DEPTH`` levels."""
+    problems, stack = [], [((), data)]
     while stack:
         location, node = stack.pop()
-        count += 1
-        if count > MAX_VALUES:
-            return [f"the document expands to more than {MAX_VALUES} values (repeated YAML aliases?)"]
+        if len(location) > MAX_DEPTH:
+            return [(_render(location[:MAX_DEPTH]), f"nested deeper than {MAX_DEPTH} levels")]
         if isinstance(node, dict):
             stack.extend(((*location, key), value) for key, value in reversed(list(node.items())))
-        elif isinstance(node, list):
+        elif isinstance(node, (list, tuple)):
             stack.extend(((*location, i), value) for i, value in reversed(list(enumerate(node))))
         elif isinstance(node, float) and not math.isfinite(node):
-            problems.append(f"{_render(location)}: must be a finite number (got {node})")
+            problems.append((_render(location), f"must be a finite number (got {node})"))
     return problems
 
 
 def _render(location: tuple) -> str:
     text = "".join(f"[{item}]" if isinstance(item, int) else f".{item}" for item in location)
     return text.lstrip(".") or "(top level)"
-
-
-# --- validation errors --------------------------------------------------------------------------
-
-def format_errors(path: Path, error: ValidationError, data: Any, root: type[BaseModel],
-                  prefix: str = "") -> list[str]:
-    """One line per pydantic error: ``file: [prefix: ]key.path: problem`` (duplicates dropped).
-
-    data: the raw file content (key paths are rendered as written there); root: the model that
-    validated ``data`` (to find the keys valid at each place)."""
-    lines = []
-    for item in error.errors(include_url=False):
-        key, message = _describe(item, data, root)
-        where = f"{prefix}: " if prefix else ""
-        lines.append(f"{path}: {where}{key}: {message}")
-    return list(dict.fromkeys(lines))
-
-
-def _describe(item: dict, data: Any, root: type[BaseModel]) -> tuple[str, str]:
-    kind, loc, ctx = item["type"], item["loc"], item.get("ctx") or {}
-    keep_last = kind in ("missing", "extra_forbidden")
-    key = _key_path(loc, data, keep_last)
-    value = item.get("input")
-    if kind == "extra_forbidden":
-        return key, _unknown_key(str(loc[-1]), _models_at(root, loc[:-1]), root)
-    if kind == "union_tag_invalid":
-        return key, item["msg"] + _suggest(str(ctx.get("tag")), _quoted(ctx.get("expected_tags", "")))
-    if kind == "union_tag_not_found":
-        kinds = [tag for model in _models_at(root, loc) for tag in _kinds(model)]
-        return key, f"no kind given; kind: {' | '.join(kinds)}" if kinds else item["msg"]
-    if kind == "literal_error":
-        expected = _quoted(ctx.get("expected", ""))
-        return key, f"{item['msg']} (got {value!r})" + _suggest(str(value), expected)
-    if value is None and kind in ("list_type", "dict_type", "model_type", "model_attributes_type"):
-        return key, "empty (null): give a value or leave the key out"
-    if kind == "string_pattern_mismatch" and ctx.get("pattern") == NAME_PATTERN:
-        return key, (f"{value!r} is not a name: letters, digits, '_' and '.', starting with a letter or digit "
-                     "(names become parts of file names)")
-    if kind == "value_error":  # our own validators word their messages with the values
-        return key, item["msg"].removeprefix("Value error, ")
-    message = item["msg"]
-    if kind != "missing" and "input" in item and not isinstance(value, (dict, list)):
-        message += f" (got {value!r})"
-    return key, message
-
-
-def _quoted(text: str) -> list[str]:
-    return re.findall(r"'([^']*)'", text)
-
-
-def _suggest(word: str, candidates: list[str]) -> str:
-    guess = difflib.get_close_matches(word, candidates, n=1)
-    return f"; did you mean {guess[0]!r}?" if guess else ""
-
-
-def _unknown_key(name: str, models: list[type[BaseModel]], root: type[BaseModel]) -> str:
-    """'unknown key' plus the closest key valid here, or the valid keys and where ``name`` belongs."""
-    valid = sorted({field for model in models for field in model.model_fields})
-    guess = difflib.get_close_matches(name, valid, n=1)
-    if guess:
-        return f"unknown key; did you mean {guess[0]!r}?"
-    owners = [place for model, place in _places(root).items() if name in model.model_fields]
-    hint = f" ({name!r} is a key of {', '.join(owners)})" if owners else ""
-    return f"unknown key{hint}; valid here: {', '.join(valid)}" if valid else f"unknown key{hint}"
-
-
-def _key_path(loc: tuple, data: Any, keep_last: bool) -> str:
-    """Render a pydantic error location against the raw data: keys and [indexes] that exist in the
-    file; a union tag, validator name or '[key]' marker is dropped; with ``keep_last`` a last
-    element that is not in the file (a missing key) is kept."""
-    parts, node = [], data
-    for position, item in enumerate(loc):
-        if isinstance(node, list) and isinstance(item, int) and item < len(node):
-            parts.append(f"[{item}]")
-            node = node[item]
-        elif isinstance(node, dict) and item in node:
-            parts.append(f".{item}")
-            node = node[item]
-        elif keep_last and position == len(loc) - 1:
-            parts.append(f".{item}")
-    return "".join(parts).lstrip(".") or "(top level)"
-
-
-# --- walking the schema -------------------------------------------------------------------------
-
-def _models_at(root: type[BaseModel], loc: tuple) -> list[type[BaseModel]]:
-    """The models that may stand at ``loc`` (a pydantic error location) below ``root``."""
-    current: list[Any] = [root]
-    for item in loc:
-        following = []
-        for annotation in current:
-            following.extend(_step(annotation, item))
-        current = following
-    return [model for annotation in current for model in _models_in(annotation)]
-
-
-def _step(annotation: Any, item: Any) -> list[Any]:
-    """What stands below ``annotation`` at location element ``item``."""
-    origin, args = get_origin(annotation), get_args(annotation)
-    if origin is typing.Annotated:
-        return _step(args[0], item)
-    if origin in (Union, types.UnionType):
-        models = [arg for arg in args if isinstance(arg, type) and issubclass(arg, BaseModel)]
-        tagged = [model for model in models if item in _kinds(model)]
-        if tagged:  # a discriminated union puts the tag in the location
-            return tagged
-        return [found for arg in args for found in _step(arg, item)]
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        field = annotation.model_fields.get(item) if isinstance(item, str) else None
-        return [field.annotation] if field is not None else []
-    if origin in (list, tuple) and isinstance(item, int):
-        return [args[0]] if args else []
-    if origin is dict and isinstance(item, str) and len(args) == 2:
-        return [args[1]]
-    return []
-
-
-def _kinds(model: type[BaseModel]) -> tuple:
-    field = model.model_fields.get("kind")
-    return get_args(field.annotation) if field is not None and get_origin(field.annotation) is Literal else ()
-
-
-def _models_in(annotation: Any) -> list[type[BaseModel]]:
-    """The pydantic models nested anywhere in a type annotation."""
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return [annotation]
-    return [model for arg in get_args(annotation) for model in _models_in(arg)]
-
-
-def _places(root: type[BaseModel]) -> dict[type[BaseModel], str]:
-    """Every model reachable from ``root`` -> the first key path where it may stand, breadth first
-    ("base.controller (kind 'mpc')", "matrix.disturbance[]")."""
-    places, queue = {root: "the top level"}, [(root, "")]
-    while queue:
-        model, path = queue.pop(0)
-        for name, field in model.model_fields.items():
-            annotation, suffix = field.annotation, ""
-            while get_origin(annotation) in (Union, types.UnionType) and type(None) in get_args(annotation):
-                annotation = next(arg for arg in get_args(annotation) if arg is not type(None))
-            if get_origin(annotation) is list:
-                suffix = "[]"
-            for sub in _models_in(annotation):
-                if sub not in places:
-                    kind = f" (kind {_kinds(sub)[0]!r})" if _kinds(sub) else ""
-                    places[sub] = f"{path}{name}{suffix}{kind}"
-                    queue.append((sub, f"{path}{name}{suffix}."))
-    return places

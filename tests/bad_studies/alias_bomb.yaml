@@ -1,4 +1,4 @@
-# expect: FILE: the document expands to more than 1000000 values (repeated YAML aliases?)
+# expect: FILE:8: more than 104857 values (aliases expanded; the limit follows --max-file-size)
 study: bomb
 description: a billion laughs
 a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]

@@ -1,4 +1,4 @@
-# expect: FILE: matrix.horizon: List should have at least 1 item after validation, not 0
+# expect: FILE: matrix.horizon: expected at least 1 entry, got 0
 study: empty
 matrix:
   horizon: []

@@ -1,4 +1,4 @@
-# expect: FILE: base.noise.states: List should have at least 1 item after validation, not 0
+# expect: FILE: base.noise.states: expected at least 1 entry, got 0
 study: noise
 base:
   noise: {std: 0.01, states: []}

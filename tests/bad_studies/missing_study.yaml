@@ -1,3 +1,3 @@
-# expect: FILE: study: Field required
+# expect: FILE: study: missing (required)
 base:
   duration: 2.0

@@ -1,4 +1,4 @@
-# expect: FILE: base.parameters.mass: Input should be greater than 0 (got -2)
+# expect: FILE: base.parameters.mass: must be greater than 0 (got -2)
 study: mass
 base:
   parameters: {mass: -2}

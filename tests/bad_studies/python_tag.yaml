@@ -1,2 +1,2 @@
-# expect: FILE:2: invalid YAML: could not determine a constructor for the tag 'tag:yaml.org,2002:python/object/apply:os.system'
+# expect: FILE:2: tag !!python/object/apply:os.system is not allowed: a study file holds mappings, lists, strings, numbers, true/false and null
 study: !!python/object/apply:os.system ['echo hi']

@@ -1,4 +1,4 @@
-# expect: FILE: base.sample_time: duration / sample_time = 1e+08 exceeds 1000000 samples
+# expect: FILE: base.duration: duration / sample_time = 1e+08 exceeds 1000000 samples
 study: long
 base:
   duration: 100000.0

@@ -1,4 +1,4 @@
-# expect: FILE: matrix.backend[1]: Input should be 'proxsuite', 'cvxpy' or 'daqp' (got 'gurobi')
+# expect: FILE: matrix.backend[1]: expected one of 'proxsuite', 'cvxpy', 'daqp', got the string 'gurobi'
 study: backends
 matrix:
   backend: [proxsuite, gurobi]

@@ -1,4 +1,4 @@
-# expect: FILE: base.controller.backend: Input should be 'proxsuite', 'cvxpy' or 'daqp' (got 'proxsuit'); did you mean 'proxsuite'?
+# expect: FILE: base.controller.backend: expected one of 'proxsuite', 'cvxpy', 'daqp', got the string 'proxsuit'; did you mean 'proxsuite'?
 study: backends
 base:
   controller: {kind: mpc, backend: proxsuit}

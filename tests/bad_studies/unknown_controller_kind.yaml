@@ -1,4 +1,4 @@
-# expect: FILE: matrix.controller[1]: Input tag 'lqr' found using 'kind' does not match any of the expected tags: 'mpc', 'pid'
+# expect: FILE: matrix.controller[1].kind: unknown kind 'lqr' (kinds: mpc, pid)
 study: controllers
 matrix:
   controller: [{kind: mpc}, {kind: lqr}]

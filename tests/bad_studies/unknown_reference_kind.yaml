@@ -1,4 +1,4 @@
-# expect: FILE: base.reference: Input tag 'stpe' found using 'kind' does not match any of the expected tags: 'hover', 'step', 'chirp', 'path3d', 'circle', 'figure8', 'waypoints', 'spline', 'file'; did you mean 'step'?
+# expect: FILE: base.reference.kind: unknown kind 'stpe'; did you mean 'step'? (kinds: hover, step, chirp, path3d, circle, figure8, waypoints, spline, file)
 study: references
 base:
   reference: {kind: stpe}

@@ -1,4 +1,4 @@
-# expect: FILE: base.initial_state.thet: Input should be 'x', 'y', 'z', 'phi', 'theta', 'psi', 'xdot', 'ydot', 'zdot', 'p', 'q' or 'r' (got 'thet'); did you mean 'theta'?
+# expect: FILE: base.initial_state.thet: expected one of 'x', 'y', 'z', 'phi', 'theta', 'psi', 'xdot', 'ydot', 'zdot', 'p', 'q', 'r', got the string 'thet'; did you mean 'theta'?
 study: states
 base:
   initial_state: {thet: 0.1}

@@ -1,4 +1,4 @@
-# expect: FILE: matrix.horizon: Input should be a valid list (got 5)
+# expect: FILE: matrix.horizon: expected a list, got the number 5
 study: types
 matrix:
   horizon: 5

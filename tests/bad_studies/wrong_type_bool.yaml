@@ -1,4 +1,4 @@
-# expect: FILE: base.may_diverge: Input should be a valid boolean, unable to interpret input (got 'sometimes')
+# expect: FILE: base.may_diverge: expected true or false, got the string 'sometimes'
 study: types
 base:
   may_diverge: sometimes

@@ -1,4 +1,4 @@
-# expect: FILE: base.controller.horizon: Input should be a valid integer, got a number with a fractional part (got 2.5)
+# expect: FILE: base.controller.horizon: expected a whole number, got the number 2.5
 study: types
 base:
   controller: {kind: mpc, horizon: 2.5}

@@ -1,0 +1,4 @@
+# expect: FILE: base.controller.q: expected a number, got true
+study: s
+base:
+  controller: {kind: mpc, q: true}
