@@ -103,12 +103,12 @@ def guide_chunks() -> list[str]:
 @pytest.mark.parametrize("chunk", guide_chunks(), ids=lambda chunk: chunk.split("\n")[0][:40])
 def test_every_example_of_the_guide_validates(chunk, tmp_path, monkeypatch):
     """Taught by example: every example of docs/studies.md is valid where the guide says it goes."""
-    import yaml
-
     from quadstudy.study.definition import load_study
+    from quadstudy.study.reading import read_yaml
 
     monkeypatch.chdir(tmp_path)
-    data = yaml.safe_load(chunk)
+    (tmp_path / "chunk.yaml").write_text(chunk)
+    data, _ = read_yaml(tmp_path / "chunk.yaml")  # as study files are read (YAML 1.2: 1.0e3 is a number)
     if "study" in data:
         if "include" in data:  # the paper's files, beside it
             for name in data["include"]:

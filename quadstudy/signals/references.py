@@ -286,8 +286,7 @@ class FileReference(_Reference):
         if not isinstance(data, dict) or data.get("samples") or not isinstance(data.get("path"), str):
             return data
         directory = Path((info.context or {}).get("directory", "."))
-        # tuples: a study is validated strictly, where a Python list is no tuple
-        return {**data, "samples": [tuple(row) for row in read_reference_csv(directory / data["path"])]}
+        return {**data, "samples": read_reference_csv(directory / data["path"])}
 
     @model_validator(mode="after")
     def _enough_samples(self):

@@ -283,23 +283,41 @@ def _validate_spec(data: Any, problems: list[str], path: Path) -> StudyFile:
 
 def validate_data(model: type[BaseModel], data: dict, source: Path, problems: list[str] = (),
                   directory: Path | None = None) -> Any:
-    """``model`` from plain data without coercion: a boolean or a string is not a number, a number is
-    not a string (pydantic's strict JSON mode, where a list may stand for a tuple); every number
-    finite. ``StudyError`` with ``problems`` (found while reading ``source``) and every problem of the
-    data at once, each at its key. ``directory``: where relative paths in the data start. ``data``
-    given in Python may hold numpy scalars (their values are taken) but no other objects."""
+    """``model`` from plain data, without coercion: a boolean or a string is not a number, a string or
+    a number is not a boolean (``_coercions``); every number finite. ``StudyError`` with ``problems``
+    (found while reading ``source``) and every problem of the data at once, each at its key.
+    ``directory``: where relative paths in the data start."""
     lines = [*problems, *(f"{source}: {key}: {problem}" for key, problem in data_problems(data))]
+    context = {"directory": directory or Path.cwd()}
     try:
-        text = json.dumps(data, default=_plain_scalar)
-    except (TypeError, ValueError) as error:  # an object, or a structure that contains itself
-        raise StudyError([*lines, f"{source}: {error}"]) from None
-    try:
-        validated = model.model_validate_json(text, strict=True, context={"directory": directory or Path.cwd()})
+        validated = model.model_validate(data, context=context)
     except ValidationError as error:
         lines += format_errors(source, error, data, model)
+    lines += format_errors(source, _coercions(model, data, context), data, model)
     if lines:
         raise StudyError(list(dict.fromkeys(lines)))
     return validated
+
+
+def _coercions(model: type[BaseModel], data: dict, context: dict) -> list[dict]:
+    """The errors of pydantic's strict mode that its lax mode passes as coercions (``true`` as 1,
+    ``'nan'`` as nan, ``'yes'`` as true). Strict JSON mode, where a list may stand for a tuple; the
+    lax errors are the ones reported otherwise (a validator may hand Python lists to a tuple field,
+    which only lax mode takes)."""
+    try:
+        model.model_validate_json(json.dumps(data, default=_plain_scalar), strict=True, context=context)
+    except ValidationError as error:
+        return [item for item in error.errors(include_url=False) if _coerced(item)]
+    except (TypeError, ValueError):  # not plain data: the lax errors say what is wrong
+        return []
+    return []
+
+
+def _coerced(item: dict) -> bool:
+    value = item.get("input")
+    if item["type"] in ("int_type", "float_type"):
+        return isinstance(value, (bool, str))
+    return item["type"] == "bool_type" and isinstance(value, (int, float, str)) and not isinstance(value, bool)
 
 
 def _plain_scalar(value: Any) -> Any:

@@ -27,15 +27,16 @@ BOUNDS = {"greater_than": "greater than {gt}", "greater_than_equal": "at least {
           "less_than_equal": "at most {le}"}
 
 
-def format_errors(path: Path, error: ValidationError, data: Any, root: type[BaseModel],
+def format_errors(path: Path, error: ValidationError | list[dict], data: Any, root: type[BaseModel],
                   prefix: str = "") -> list[str]:
-    """One line per key with a problem: ``file: [prefix: ]key.path: problem``.
+    """One line per key with a problem: ``file: [prefix: ]key.path: problem``; ``error``: pydantic's,
+    or some of its ``errors()``.
 
     data: the raw file content (key paths are rendered as written there); root: the model that
     validated ``data`` (to find the keys valid at each place). The errors of a union's branches at one
     key become one line: what each branch expected, or the branch whose type matched."""
     by_key: dict[str, list[dict]] = {}
-    for item in error.errors(include_url=False):
+    for item in error.errors(include_url=False) if isinstance(error, ValidationError) else error:
         key = _key_path(item["loc"], data, item["type"] in ("missing", "extra_forbidden"))
         if item["type"].startswith("union_tag_"):  # the problem is the kind, or its absence
             key = f"{key}.kind".removeprefix("(top level).")
