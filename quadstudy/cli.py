@@ -370,7 +370,6 @@ def bench(
 ) -> None:
     """Time one closed-loop MPC step per backend and horizon on the 3-D path, beside the floor u = G x + f (the unconstrained MPC's gain)."""
     import json
-    import math
     import sys
 
     from quadstudy.backends import BackendError, available_backends, backend_class
@@ -385,8 +384,6 @@ def bench(
     too_long = [problem for n in horizon_list if (problem := InputLimits(max_horizon=max_horizon).horizon_problem(n))]
     if too_long:
         _fail([f"--horizons: {problem}" for problem in too_long])
-    if not math.isfinite(mass) or mass <= 0:
-        _fail([f"--mass: expected a positive number of kilograms, got {mass}"])
     names = [name.strip() for name in backends.split(",")] if backends else available_backends()
     problems = []
     for name in names:

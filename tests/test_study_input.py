@@ -100,8 +100,7 @@ def test_the_horizon_bound_follows_the_machine_and_can_be_raised(tmp_path):
 
 
 @pytest.mark.parametrize(("arguments", "line"), [
-    (["--mass", "nan"], "--mass: expected a positive number of kilograms, got nan"),
-    (["--mass", "-1"], "--mass: expected a positive number of kilograms, got -1.0"),
+    (["--mass", "-1"], "--mass: expected a positive number of kg, got -1.0"),  # nan: test_error_lines
     (["--horizons", "100000000", "--max-horizon", "50"], "--horizons: horizon 100000000 is more than the limit of 50"),
 ])
 def test_bench_refuses_before_timing(arguments, line):
