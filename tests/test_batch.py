@@ -137,7 +137,10 @@ def test_resume_reuses_unchanged_cases_and_reruns_changed_broken_and_failed_ones
 
 
 def test_a_run_killed_mid_way_resumes_to_the_summary_of_an_uninterrupted_run(tmp_path):
-    study, out = write(tmp_path, MANY), tmp_path / "killed"
+    # more cases than one commit batch holds (64), so that the kill lands mid-run
+    seeds = ", ".join(str(seed) for seed in range(40))
+    many = MANY.replace("seed: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]", f"seed: [{seeds}]")
+    study, out = write(tmp_path, many), tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
     command = [sys.executable, "-m", "quadstudy", "run", str(study), "--out", str(out)]
     process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -147,7 +150,7 @@ def test_a_run_killed_mid_way_resumes_to_the_summary_of_an_uninterrupted_run(tmp
     process.send_signal(signal.SIGKILL)
     process.wait()
     written = len(list(folder.glob("*.mcap")))
-    assert 4 <= written < 24 and not (folder / "summary.csv").exists(), "the kill must land mid-run"
+    assert 4 <= written < 80 and not (folder / "summary.csv").exists(), "the kill must land mid-run"
     resumed = subprocess.run([*command, "--resume"], env=env, capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr
     assert f"{written} reused" in resumed.stdout

@@ -107,10 +107,14 @@ def test_a_batch_commits_when_full_and_reports_logs_only_once_durable(tmp_path):
     with LogBatch(tmp_path, max_files=2, max_seconds=1e9) as batch:
         batch.add(tmp_path / "a.mcap", b"a", lambda: durable.append("a"))
         assert durable == [] and not (tmp_path / "a.mcap").exists()
-        batch.add(tmp_path / "b.mcap", b"b", lambda: durable.append("b"))
-        assert durable == ["a", "b"] and (tmp_path / "b.mcap").read_bytes() == b"b"
+        batch.add(tmp_path / "b.mcap", b"b", lambda: durable.append("b"))  # full: committed in a thread
         batch.add(tmp_path / "c.mcap", b"c", lambda: durable.append("c"))
-    assert durable == ["a", "b", "c"] and sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "b.mcap", "c.mcap"]
+        assert not (tmp_path / "c.mcap").exists()
+        batch.commit()
+        assert durable == ["a", "b", "c"] and (tmp_path / "b.mcap").read_bytes() == b"b"
+        batch.add(tmp_path / "d.mcap", b"d", lambda: durable.append("d"))
+    assert durable == ["a", "b", "c", "d"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "b.mcap", "c.mcap", "d.mcap"]
 
 
 def test_a_batch_commits_a_log_that_waited_max_seconds(tmp_path):
@@ -119,6 +123,7 @@ def test_a_batch_commits_a_log_that_waited_max_seconds(tmp_path):
     batch.add(tmp_path / "a.mcap", b"a", lambda: None)
     now[0] = 1.5
     batch.add(tmp_path / "b.mcap", b"b", lambda: None)
+    batch._collect()  # the batch in flight
     assert (tmp_path / "a.mcap").exists() and (tmp_path / "b.mcap").exists()
 
 

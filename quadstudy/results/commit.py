@@ -4,7 +4,8 @@ Writing one log atomically costs two fsyncs (the file, then its folder after the
 2,000-case sweep they were two thirds of the run. A ``LogBatch`` writes each log to its exclusive
 temporary (``atomic.create_temporary``) without waiting for the disk, and once ``max_files`` logs
 are waiting or the oldest has waited ``max_seconds``, it commits them: every temporary is fsynced,
-then every one is renamed to its final name, then the folder is fsynced once.
+then every one is renamed to its final name, then the folder is fsynced once. The commit runs in a
+thread, one batch at a time, while the run goes on computing and writing the next batch.
 
 The promise (docs/failure-modes.md):
 - crash or ``kill -9`` of the run: a log exists under its final name only once its bytes were all
@@ -20,11 +21,12 @@ from __future__ import annotations
 
 import os
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from quadstudy.results.atomic import create_temporary, fsync_directory, output_error
+from quadstudy.results.atomic import OutputError, create_temporary, fsync_directory, output_error
 
 #: Logs committed together; and the longest a finished log waits for its commit (s).
 MAX_FILES, MAX_SECONDS = 64, 1.0
@@ -58,8 +60,9 @@ def _close_and_rename(item: _Pending) -> None:
 class LogBatch:
     """Files of one folder written now and made durable together (see the module docstring).
 
-    Use as a context manager: on leaving it, normally or by an exception (an interrupt), what is
-    waiting is committed, so every log handed to ``add`` in full is kept. Raises ``OutputError``
+    Use as a context manager: on leaving it, normally or by an exception (an interrupt), the batch
+    in flight is waited for and what is waiting committed, so every log handed to ``add`` in full
+    is kept. Raises ``OutputError``
     naming the path on any write, fsync or rename failure: a log that could not be written in full
     is removed and the complete ones before it committed; when an fsync or rename fails, the logs
     of that batch not yet renamed are removed, the ones committed before stay."""
@@ -70,10 +73,13 @@ class LogBatch:
         self.max_files, self.max_seconds, self._clock = max_files, max_seconds, clock
         self._pending: list[_Pending] = []
         self._oldest = 0.0
+        # one batch at a time is committed by a thread while the run goes on (fsync releases the GIL)
+        self._committer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="log-commit")
+        self._in_flight: Future | None = None
 
     def add(self, path: Path, data: bytes, on_durable: Callable[[], None]) -> None:
-        """Write ``data`` for ``path`` (in this batch's folder); ``on_durable`` is called once it is
-        committed."""
+        """Write ``data`` for ``path`` (in this batch's folder); ``on_durable`` is called (in this
+        thread, on a later ``add`` or on leaving the batch) once it is committed."""
         fd, temporary = create_temporary(Path(path))
         if not self._pending:
             self._oldest = self._clock()
@@ -89,39 +95,60 @@ class LogBatch:
             self.commit()
             raise output_error(error, path) from None
         if len(self._pending) >= self.max_files or self._clock() - self._oldest >= self.max_seconds:
-            self.commit()
+            self._collect()
+            items, self._pending = self._pending, []
+            self._in_flight = self._committer.submit(_commit, items, self.folder)
 
     def commit(self) -> None:
-        """fsync every waiting file, rename each to its final name, fsync the folder once; then
-        report them durable."""
-        committed = []
-        try:
-            for item in self._pending:
-                _fsync(item)
-            while self._pending:
-                item = self._pending.pop(0)
-                _close_and_rename(item)
-                committed.append(item)
-        finally:
-            self.discard()
-            if committed:
-                fsync_directory(self.folder)
-                for item in committed:
-                    item.on_durable()
+        """Wait for the batch in flight, then commit what is waiting; report them durable."""
+        self._collect()
+        items, self._pending = self._pending, []
+        _report(*_commit(items, self.folder))
 
-    def discard(self) -> None:
-        """Remove the waiting temporaries (their logs are lost, the cases rerun by ``--resume``)."""
-        for item in self._pending:
-            if item.fd >= 0:
-                os.close(item.fd)
-            item.temporary.unlink(missing_ok=True)
-        self._pending.clear()
+    def _collect(self) -> None:
+        """Wait for the batch in flight and report it (its error, if any, raised here)."""
+        if self._in_flight is not None:
+            future, self._in_flight = self._in_flight, None
+            _report(*future.result())
 
     def __enter__(self) -> LogBatch:
         return self
 
     def __exit__(self, kind, error, traceback) -> None:
-        if kind is None or not issubclass(kind, OSError):
+        try:
             self.commit()
-        else:
-            self.discard()
+        finally:
+            self._committer.shutdown(wait=True)
+
+
+def _commit(items: list[_Pending], folder: Path) -> tuple[list[_Pending], OutputError | None]:
+    """fsync every file, rename each to its final name, fsync the folder once: (the items renamed,
+    the error that stopped it or None). What was not renamed is removed."""
+    committed: list[_Pending] = []
+    try:
+        for item in items:
+            _fsync(item)
+        for item in items:
+            _close_and_rename(item)
+            committed.append(item)
+        if committed:
+            fsync_directory(folder)
+    except OutputError as error:
+        _discard(items[len(committed):])
+        return committed, error
+    return committed, None
+
+
+def _report(committed: list[_Pending], error: OutputError | None) -> None:
+    for item in committed:
+        item.on_durable()
+    if error is not None:
+        raise error
+
+
+def _discard(items: list[_Pending]) -> None:
+    """Remove the temporaries of ``items`` (their logs are lost, the cases rerun by ``--resume``)."""
+    for item in items:
+        if item.fd >= 0:
+            os.close(item.fd)
+        item.temporary.unlink(missing_ok=True)
