@@ -10,13 +10,17 @@ vehicle the controller modelled and what bound held, and no reader has to re-der
 from __future__ import annotations
 
 from dataclasses import asdict
+from functools import lru_cache
 
 from quadstudy.vehicle.params import ParameterOverrides, QuadParams
 
 
+@lru_cache(maxsize=1024)
 def full_overrides(params: QuadParams) -> ParameterOverrides:
     """Every parameter of ``params`` as an override (no field left to a default: the principal
-    inertias written out even when all equal ``inertia``; ``vehicle`` is left out, its numbers are in)."""
+    inertias written out even when all equal ``inertia``; ``vehicle`` is left out, its numbers are in).
+    Cached (both are frozen): a study's cases share a few vehicles, and ``asdict`` per case was most
+    of the time of validating 200,000 cases."""
     return ParameterOverrides(**{**asdict(params), "principal_inertias": params.principal_inertia})
 
 
