@@ -8,8 +8,10 @@ import re
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from quadstudy.analysis.summary import TIMING_COLUMNS
+from quadstudy.cli import app
 from quadstudy.run.runner import compute_case
 from quadstudy.study.definition import load_study
 from quadstudy.study.reading import StudyError
@@ -113,6 +115,53 @@ def test_file_reference_interpolates_its_samples(tmp_path, interpolation):
     assert np.allclose(ref.outputs(between), function(between), atol=1e-12)
     assert np.allclose(ref.velocities(between), velocity(between), atol=1e-12)
     assert np.allclose(ref.outputs(np.array([-1.0, 6.0])), function(np.array([0.0, 4.0])))  # held outside
+
+
+WIGGLE = [[0.0, 0.0, 0.0, 1.0, 0.0], [2.0, 1.0, -1.0, 2.0, 0.5], [5.0, -2.0, 0.5, 1.0, 0.0], [9.0, 1.0, 2.0, 1.5, 0.0]]
+KNOTS = np.array([row[0] for row in WIGGLE])
+EVERY_KIND = {
+    "hover": {"kind": "hover", "position": [1.0, 2.0, 3.0]},
+    "step": {"kind": "step", "time": 2.0},
+    "chirp": {"kind": "chirp", "axis": "x"},
+    "path3d": {"kind": "path3d"},
+    "circle": {"kind": "circle", "radius": 2.0, "rate": -1.3, "centre": [1.0, -1.0, 3.0], "climb_rate": 0.2},
+    "figure8": {"kind": "figure8", "x_amplitude": 2.0, "y_amplitude": 0.7, "rate": 0.8, "climb_rate": 0.1},
+    "waypoints": {"kind": "waypoints", "points": WIGGLE},
+    **{f"spline {end}": {"kind": "spline", "boundary": end, "points": WIGGLE}
+       for end in ["clamped", "natural", "not-a-knot"]},
+    **{f"file {how}": {"kind": "file", "path": "w.csv", "interpolation": how, "samples": WIGGLE}
+       for how in ["linear", "cubic"]},
+}
+
+
+@pytest.mark.parametrize("spec", EVERY_KIND.values(), ids=EVERY_KIND.keys())
+def test_accelerations_are_the_derivative_of_the_velocities(make_case, spec):
+    """Analytic accelerations against np.gradient of the analytic velocities on a 1 ms grid, away from
+    the points where a piecewise reference's velocity or acceleration jumps (0 is right between them)."""
+    ref = reference(make_case, **spec)
+    t = np.linspace(0.0, 12.0, 12001)
+    numeric = np.gradient(ref.velocities(t), t, axis=0, edge_order=2)
+    smooth = np.min(np.abs(t[:, None] - np.append(KNOTS, 2.0)[None, :]), axis=1) > 3e-3
+    assert np.allclose(ref.accelerations(t)[smooth], numeric[smooth], rtol=0, atol=1e-4)
+
+
+def test_validate_notes_a_circle_faster_than_the_rotors(make_case, tmp_path):
+    """radius 2 m at 3 rad/s: |a + g e_z| = sqrt(18^2 + 9.81^2) = 20.5 m/s^2 = 2.09 g > Table 1's 2 g."""
+    fast = {"kind": "circle", "radius": 2.0, "rate": 3.0}
+    short = make_case(reference=fast, controller={"kind": "mpc"}).reference_shortfall()
+    assert short.peak_g == pytest.approx(math.hypot(18.0, 9.81) / 9.81, abs=1e-3) and short.first_s == 0.0
+    assert make_case(reference={**fast, "rate": 2.0}).reference_shortfall() is None  # 8 m/s^2: 1.29 g
+    study = tmp_path / "fast.yaml"
+    study.write_text("study: fast\nbase: {reference: {kind: circle, radius: 2.0, rate: 3.0}}\n")
+    result = CliRunner().invoke(app, ["validate", str(study)])
+    notes = [line for line in result.output.splitlines() if line.startswith("note:")]
+    assert result.exit_code == 0 and len(notes) == 1 and "2.09 g" in notes[0], result.output
+
+
+def test_a_spline_is_built_once_per_reference(make_case):
+    ref = reference(make_case, kind="spline", points=WIGGLE)
+    assert ref.spline is ref.spline
+    assert np.allclose(ref.outputs(KNOTS), np.asarray(WIGGLE)[:, 1:])
 
 
 @pytest.mark.parametrize(("content", "problem"), [

@@ -1,7 +1,8 @@
 """Output references r(t) = (x, y, z, psi) (m, rad) and their analytic velocities (SPEC section 4).
 
-Each reference is a pydantic model (pure data, validated from the study file) with two methods:
-``outputs(t) -> (n, 4)`` and ``velocities(t) -> (n, 3)`` for sample times ``t`` (n,) in seconds.
+Each reference is a pydantic model (pure data, validated from the study file) with three methods:
+``outputs(t) -> (n, 4)``, ``velocities(t) -> (n, 3)`` and ``accelerations(t) -> (n, 3)`` (the flatness
+check's input, ``vehicle/flatness.py``) for sample times ``t`` (n,) in seconds.
 The paper's ``k`` in eqs. 6.1-6.4 is time in seconds. The paper's references (step, chirp, path3d)
 and hover, a circle and a figure-eight are analytic; waypoints (piecewise linear), a spline (cubic)
 and a file (a CSV of samples, read when the study is loaded) pass through given points.
@@ -10,6 +11,7 @@ and a file (a CSV of samples, read when the study is loaded) pass through given 
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -148,6 +150,12 @@ class CircleReference(_Reference):
         climb = np.full_like(t, self.climb_rate)
         return np.column_stack([-speed * np.sin(angle), speed * np.cos(angle), climb])
 
+    def accelerations(self, t):
+        """Centripetal, towards the centre: -radius rate^2 (cos(rate t), sin(rate t), 0) (the climb is steady)."""
+        t = np.asarray(t, dtype=float)
+        angle, centripetal = self.rate * t, self.radius * self.rate**2
+        return np.column_stack([-centripetal * np.cos(angle), -centripetal * np.sin(angle), np.zeros_like(t)])
+
 
 class Figure8Reference(_Reference):
     """A figure-eight: x = a sin(w t), y = b sin(2 w t), z = z0 + c t, psi = 0 (a = ``x_amplitude``,
@@ -173,6 +181,13 @@ class Figure8Reference(_Reference):
         climb = np.full_like(t, self.climb_rate)
         x_speed, y_speed = self.x_amplitude * w * np.cos(w * t), 2 * self.y_amplitude * w * np.cos(2 * w * t)
         return np.column_stack([x_speed, y_speed, climb])
+
+    def accelerations(self, t):
+        """(-a w^2 sin(w t), -4 b w^2 sin(2 w t), 0) (the climb is steady)."""
+        t = np.asarray(t, dtype=float)
+        w = self.rate
+        x_acc, y_acc = -self.x_amplitude * w**2 * np.sin(w * t), -4 * self.y_amplitude * w**2 * np.sin(2 * w * t)
+        return np.column_stack([x_acc, y_acc, np.zeros_like(t)])
 
 
 Sample = tuple[float, float, float, float, float]  # [t, x, y, z, psi] (s, m, m, m, rad)
@@ -211,22 +226,30 @@ def linear_velocities(times: np.ndarray, values: np.ndarray, t: np.ndarray) -> n
     return vel
 
 
-def spline_outputs(times, values, t, boundary: str) -> tuple[np.ndarray, np.ndarray]:
-    """A cubic spline through the points (scipy ``CubicSpline``, ``boundary`` its ``bc_type``),
-    held before the first and after the last: (outputs (n, 4), velocities of x, y, z (n, 3), 0
-    outside the points)."""
+def cubic_spline(points: list[Sample], boundary: str):
+    """scipy's ``CubicSpline`` through [t, x, y, z, psi] points (``boundary`` its ``bc_type``)."""
     from scipy.interpolate import CubicSpline
 
-    spline = CubicSpline(times, values, axis=0, bc_type=boundary)
+    return CubicSpline(*_table(points), axis=0, bc_type=boundary)
+
+
+def spline_samples(spline, t: np.ndarray, order: int = 0) -> np.ndarray:
+    """The ``order``-th derivative of a ``cubic_spline`` at ``t`` (n,) s. Order 0: the outputs (n, 4),
+    held before the first point and after the last; order 1 (velocities, m/s) or 2 (accelerations,
+    m/s^2): of x, y, z (n, 3), 0 outside the points."""
     t = np.asarray(t, dtype=float)
-    inside = (t >= times[0]) & (t <= times[-1])
-    clipped = np.clip(t, times[0], times[-1])
-    velocities = np.where(inside[:, None], spline(clipped, 1)[:, :3], 0.0)
-    return spline(clipped), velocities
+    first, last = spline.x[0], spline.x[-1]
+    clipped = np.clip(t, first, last)
+    if order == 0:
+        return spline(clipped)
+    inside = (t >= first) & (t <= last)
+    return np.where(inside[:, None], spline(clipped, order)[:, :3], 0.0)
 
 
 class WaypointReference(_Reference):
-    """Piecewise-linear through ``points`` = [[t, x, y, z, psi], ...] (t increasing), held after the last."""
+    """Piecewise-linear through ``points`` = [[t, x, y, z, psi], ...] (t increasing), held after the last.
+    Its acceleration is 0 between the points (the base's ``accelerations``): the corners' impulses are
+    left out of the flatness check."""
 
     kind: Literal["waypoints"]
     points: list[Sample] = Field(min_length=1, description=POINTS_HELP)
@@ -258,16 +281,26 @@ class SplineReference(_Reference):
         _increasing_times(self.points, "spline point")
         return self
 
+    @cached_property
+    def spline(self):
+        """The ``cubic_spline`` through ``points``, built once."""
+        return cubic_spline(self.points, self.boundary)
+
     def outputs(self, t):
-        return spline_outputs(*_table(self.points), t, self.boundary)[0]
+        return spline_samples(self.spline, t)
 
     def velocities(self, t):
-        return spline_outputs(*_table(self.points), t, self.boundary)[1]
+        return spline_samples(self.spline, t, 1)
+
+    def accelerations(self, t):
+        return spline_samples(self.spline, t, 2)
 
 
 class FileReference(_Reference):
     """A trajectory read from a CSV file (header ``t,x,y,z,psi``; s, m, rad), interpolated linearly
-    or by a cubic spline (not-a-knot) and held before the first and after the last sample.
+    or by a cubic spline (not-a-knot) and held before the first and after the last sample. Linear: the
+    acceleration is 0 between samples (the corners' impulses are left out of the flatness check); cubic:
+    the spline's second derivative between the first and last sample, 0 outside.
 
     The samples are read when the study is loaded (``path`` relative to the study file: validation
     context ``{"directory": ...}``, else the working directory) and kept in ``samples``, so the
@@ -295,15 +328,25 @@ class FileReference(_Reference):
             raise ValueError(f"{self.path}: cubic interpolation needs at least 2 samples")
         return self
 
+    @cached_property
+    def spline(self):
+        """The not-a-knot ``cubic_spline`` through ``samples``, built once (used when cubic)."""
+        return cubic_spline(self.samples, "not-a-knot")
+
     def outputs(self, t):
         if self.interpolation == "cubic":
-            return spline_outputs(*_table(self.samples), t, "not-a-knot")[0]
+            return spline_samples(self.spline, t)
         return linear_outputs(*_table(self.samples), t)
 
     def velocities(self, t):
         if self.interpolation == "cubic":
-            return spline_outputs(*_table(self.samples), t, "not-a-knot")[1]
+            return spline_samples(self.spline, t, 1)
         return linear_velocities(*_table(self.samples), t)
+
+    def accelerations(self, t):
+        if self.interpolation == "cubic":
+            return spline_samples(self.spline, t, 2)
+        return super().accelerations(t)
 
 
 def read_reference_csv(path: Path) -> list[list[float]]:
