@@ -39,6 +39,13 @@ def test_every_example_validates_and_the_small_ones_run(path, tmp_path):
     assert (tmp_path / study.name / "summary.csv").is_file()
 
 
+def test_model_mismatch_rows_differ_in_the_model_only():
+    """The rows vary the MPC's model mass; the rotor bound stays the plant's hover share m g / 4 (2 kg)."""
+    cases = load_study(shipped_studies()["model_mismatch"]).cases
+    assert sorted({case.controller.model_parameters.mass for case in cases}) == [1.5, 2.0, 2.5]
+    assert {case.input_bound for case in cases} == {cases[0].vehicle.hover_thrust_per_rotor} == {4.905}
+
+
 def test_the_shipped_folder_is_the_checkouts_studies_folder():
     assert shipped_folder().resolve() == (ROOT / "studies").resolve()
     assert Path("examples/lemniscate.csv") in shipped_files()  # data a study reads ships with it
