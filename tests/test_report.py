@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -155,6 +156,15 @@ def test_no_results_is_an_error_that_says_what_to_run(tmp_path):
     assert "does not exist; run `quadstudy run studies/paper.yaml`" in result.output
     result = CliRunner().invoke(app, ["report", "--results", str(tmp_path), "--format", "htm"])
     assert result.exit_code == 2 and "Invalid value for '--format'" in result.output
+
+
+def test_outside_a_checkout_the_hint_names_the_shipped_study(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(app, ["report", "--results", "nowhere"])
+    assert result.exit_code == 2 and "does not exist; run `quadstudy run paper` first" in result.output
+    write_summary(tmp_path / "results", "step_response", [row("step_response-pid", **STEP_PID)])
+    missing = tables_of(Path("results"))["4"].missing
+    assert "run `quadstudy run horizon_sweep` (or `paper`)" in missing
 
 
 def test_csv_and_json_hold_one_record_per_cell_exactly(step_results):

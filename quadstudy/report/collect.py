@@ -62,14 +62,21 @@ class ProfileResults:
         return self._logs[case_id]
 
 
+def study_argument(study: str) -> str:
+    """How ``quadstudy run`` names a shipped study from the working directory: its file
+    ``studies/<study>.yaml`` in a checkout, else its shipped name (``quadstudy/study/shipped.py``)."""
+    path = Path("studies") / f"{study}.yaml"
+    return str(path) if path.is_file() else study
+
+
 def how_to_get(profile: str, study: str, root: Path = DEFAULT_ROOT) -> str:
     """The command that produces a study's cases for a profile (for a table that misses them),
     writing into ``root`` (the report's --results)."""
     out = "" if Path(root) == DEFAULT_ROOT else f" --out {root}"
     if profile == "paper":
-        return f"run `quadstudy run studies/{study}.yaml{out}` (or `{PROFILE_STUDIES['paper']}{out}`)"
+        return f"run `quadstudy run {study_argument(study)}{out}` (or `{study_argument('paper')}{out}`)"
     if profile in PROFILE_STUDIES:
-        return f"run `quadstudy run {PROFILE_STUDIES[profile]}{out}`"
+        return f"run `quadstudy run {study_argument(profile)}{out}`"
     return f"run a study that includes `{study}` with profile `{profile}`"
 
 
@@ -83,7 +90,7 @@ def collect(root: Path) -> list[ProfileResults]:
     paths = [root / SUMMARY_FILE] if (root / SUMMARY_FILE).is_file() else sorted(root.glob(f"*/{SUMMARY_FILE}"))
     if not paths:
         where = "does not exist" if not root.is_dir() else f"holds no {SUMMARY_FILE} nor */{SUMMARY_FILE}"
-        raise ReportError([f"{root}: {where}; run `quadstudy run {PROFILE_STUDIES['paper']}` first "
+        raise ReportError([f"{root}: {where}; run `quadstudy run {study_argument('paper')}` first "
                            f"(or give --results DIR)"])
     frames = [_read_summary(path) for path in paths]
     rows = pd.concat(frames, ignore_index=True)
