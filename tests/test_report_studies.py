@@ -113,6 +113,19 @@ def test_a_bad_request_is_one_line_naming_the_option(results, request_, message)
     assert len(error.value.lines) == 1 and error.value.lines[0].startswith(message)
 
 
+def test_a_misspelt_metric_is_said_once_for_every_study_with_the_closest_names(results, summary):
+    root, _ = results
+    (root / "theirs").mkdir()
+    theirs = summary.assign(study="theirs", case_id=summary["case_id"].str.replace("mine", "theirs"))
+    theirs.to_csv(root / "theirs" / "summary.csv", index=False)
+    result = CliRunner().invoke(app, ["report", "--results", str(root), "--pivot", "horizon,mass",
+                                      "--metric", "rmse_nrm"])
+    lines = [line for line in result.output.splitlines() if "rmse_nrm" in line]
+    assert result.exit_code == 2 and len(lines) == 1, result.output
+    assert lines[0].startswith("--metric: 'rmse_nrm' is not a metric of study mine, theirs; "
+                               "did you mean 'rmse_norm'"), lines
+
+
 def test_cli_pivot_and_compare_in_every_format_from_one_study_folder(results):
     _, folder = results
     base = ["report", "--results", str(folder)]

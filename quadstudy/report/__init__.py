@@ -22,7 +22,7 @@ from quadstudy.report.collect import PROFILE_STUDIES, ProfileResults, ReportErro
 from quadstudy.report.frames import FrameTable
 from quadstudy.report.render import FORMATS as TEXT_FORMATS
 from quadstudy.report.render import render
-from quadstudy.report.study_tables import parse_pivot, study_table
+from quadstudy.report.study_tables import check_metric_known, parse_pivot, study_table
 from quadstudy.report.tables import Cell, Table, build_tables
 
 #: ``quadstudy report --format``: the text formats of ``render`` and the page of ``html``.
@@ -112,7 +112,10 @@ def build_report(results_root: Path, request: TableRequest = TableRequest()) -> 
     """Every profile's tables from the summaries under ``results_root`` (a results root or one study
     folder). Raises ``ReportError`` when there is nothing to report, or when ``request`` asks for a
     pivot or comparison that no study can give (one line per study saying why)."""
-    reports = [profile_report(results, request) for results in collect(Path(results_root))]
+    collected = collect(Path(results_root))
+    if request.pivot is not None and request.metric is not None:
+        check_metric_known([results.cases for results in collected], request.metric)  # said once, not per study
+    reports = [profile_report(results, request) for results in collected]
     if request.only_study_tables and not any(report.study_tables for report in reports):
         raise ReportError(list(dict.fromkeys(line for report in reports for line in report.skipped)))
     return reports

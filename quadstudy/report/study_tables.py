@@ -18,6 +18,7 @@ is counted in a column of its own, so no unfinished case is ever averaged in.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Sequence
 
 import numpy as np
@@ -119,10 +120,24 @@ def _check_axes(summary: pd.DataFrame, axes: pd.DataFrame, names: Sequence[str],
 def _check_metric(summary: pd.DataFrame, metric: str | None) -> str:
     if metric is None:
         raise ReportError(["--metric: needed with --pivot; one of " + ", ".join(applicable_metrics(summary))])
-    if metric not in summary or not pd.api.types.is_numeric_dtype(summary[metric]) or metric in CASE_COLUMNS:
-        raise ReportError([f"--metric: {metric!r} is not a metric of study {_study_name(summary)}; one of "
-                           + ", ".join(applicable_metrics(summary))])
+    check_metric_known([summary], metric)
     return metric
+
+
+def _is_metric(summary: pd.DataFrame, metric: str) -> bool:
+    return metric in summary and pd.api.types.is_numeric_dtype(summary[metric]) and metric not in CASE_COLUMNS
+
+
+def check_metric_known(summaries: Sequence[pd.DataFrame], metric: str) -> None:
+    """``ReportError``, one line for all ``summaries`` (summary rows of one or more studies), when
+    ``metric`` is a metric of none of them; it names the closest metrics (difflib) and lists them all."""
+    if any(_is_metric(summary, metric) for summary in summaries):
+        return
+    known = list(dict.fromkeys(name for summary in summaries for name in applicable_metrics(summary)))
+    close = difflib.get_close_matches(metric, known)
+    hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
+    studies = ", ".join(dict.fromkeys(_study_name(summary) for summary in summaries))
+    raise ReportError([f"--metric: {metric!r} is not a metric of study {studies}; {hint}one of {', '.join(known)}"])
 
 
 def _study_name(summary: pd.DataFrame) -> str:
