@@ -146,6 +146,17 @@ def test_cli_pivot_and_compare_in_every_format_from_one_study_folder(results):
         assert_valid_latex(outputs[fmt_option])
 
 
+def test_compare_reads_an_arrow_in_latex_and_no_negative_zero(tmp_path, summary):
+    nearly = summary["case_id"] == "mine-mpc-N5-m20-s1"
+    summary.loc[nearly, ["rmse_norm", "max_abs_u"]] = [0.6 * (1 - 1e-5), 1.2 * (1 - 1e-5)]  # PID m20: 0.6, 1.2
+    summary.to_csv(tmp_path / "summary.csv", index=False)
+    base = ["report", "--results", str(tmp_path), "--compare", "controller=pid,mpc", "--format"]
+    latex_text = CliRunner().invoke(app, [*base, "latex"]).output
+    assert r"controller = pid $\rightarrow$ controller = mpc" in latex_text and "textgreater" not in latex_text
+    markdown_text = CliRunner().invoke(app, [*base, "markdown"]).output
+    assert "+0.0 %" in markdown_text and "-0.0 %" not in markdown_text
+
+
 def assert_valid_latex(text: str) -> None:
     """Balanced environments and braces, every _ % & escaped outside math, exponents in math mode."""
     assert text.count(r"\begin{table}") == text.count(r"\end{table}") >= 1

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from quadstudy.report import study_tables
-from quadstudy.report.render import fmt
+from quadstudy.report.render import fmt, fmt_percent
 from quadstudy.report.study_tables import NOT_APPLICABLE, OK
 from quadstudy.report.tables import RECORD_FIELDS
 
@@ -123,8 +123,7 @@ def pivot_frame(summary: pd.DataFrame, study: str, profile: str, rows: str, colu
 
 def _difference_text(cell: pd.Series) -> str:
     if np.isfinite(cell["rel_diff"]):
-        percent = 100 * cell["rel_diff"]
-        return f"{percent:+.1f} %" if abs(percent) < 1e4 else f"{percent:+.2e} %"
+        return fmt_percent(cell["rel_diff"])
     not_ok = [status for status in (cell["a_status"], cell["b_status"]) if status != OK]
     return not_ok[0] if not_ok else NOT_APPLICABLE
 

@@ -42,9 +42,18 @@ def fmt_paper(value) -> str:
     return "—" if value is None else (f"{value:g}" if is_number(value) else str(value))
 
 
+def fmt_percent(fraction: float) -> str:
+    """A relative difference as a signed percentage: +12.3 %, scientific from 1e4 %; one that rounds
+    to zero reads +0.0 %, never -0.0 %."""
+    percent = 100 * fraction
+    if abs(percent) >= 1e4:
+        return f"{percent:+.2e} %"
+    return f"{round(percent, 1) + 0.0:+.1f} %"  # + 0.0: -0.0 becomes 0.0
+
+
 def fmt_diff(cell: Cell) -> str:
     diff = cell.rel_diff
-    return "" if diff is None else f"{100 * diff:+.1f} %"
+    return "" if diff is None else fmt_percent(diff)
 
 
 class _Notes:
@@ -167,7 +176,8 @@ _LATEX_ESCAPES = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$",
 
 
 def latex_escape(text: str) -> str:
-    return "".join(_LATEX_ESCAPES.get(char, char) for char in text)
+    """``text`` with LaTeX's special characters escaped and "->" as an arrow ($\\rightarrow$)."""
+    return r"$\rightarrow$".join("".join(_LATEX_ESCAPES.get(char, char) for char in part) for part in text.split("->"))
 
 
 #: A number with an exponent (7.5e-07, -1.234e+05, 1e3) not inside a word or a longer number.
