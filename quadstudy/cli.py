@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Literal, Optional
 
 import typer
+from typer.core import TyperArgument, TyperCommand, TyperGroup
 
 from quadstudy import __version__
 from quadstudy.backends import REGISTRY
@@ -28,13 +29,45 @@ from quadstudy.study.limits import (
     machine_max_horizon,
 )
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
-                  help="Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's tables.")
-
-
 STUDY_HELP = "Study file (YAML), or a shipped study's name: paper, gusts, ... (quadstudy init copies them)."
 #: Flags show no metavar (typer's default would print <bool> for an option that takes no value).
 FLAG = ""
+
+
+class _UntypedArgument(TyperArgument):
+    """An argument whose help shows its name (the metavar) and no type (typer's would print <str>)."""
+
+    def display_type_rich(self, ctx) -> None:
+        return None
+
+
+class _FlagHelp:
+    """Shows ``--help`` as a flag, with no metavar (typer's would print <bool>)."""
+
+    def get_help_option(self, ctx):
+        option = super().get_help_option(ctx)
+        if option is not None:
+            option.metavar = FLAG
+        return option
+
+
+class _PlainHelpCommand(_FlagHelp, TyperCommand):
+    """A command whose help shows choices, metavars or nothing, never a bare type: ``--help`` as a flag,
+    arguments by name."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        for param in self.params:
+            if type(param) is TyperArgument:
+                param.__class__ = _UntypedArgument
+
+
+class _PlainHelpGroup(_FlagHelp, TyperGroup):
+    """The top-level command, its ``--help`` a flag."""
+
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, cls=_PlainHelpGroup,
+                  help="Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's tables.")
 
 
 def _print_version(value: bool) -> None:
@@ -86,7 +119,7 @@ def command(function: Callable) -> Callable:
                 raise
             _fail(*_unexpected(error))
 
-    return app.command()(mapped)
+    return app.command(cls=_PlainHelpCommand)(mapped)
 
 
 def _unexpected(error: Exception) -> tuple[list[str], int]:
@@ -306,7 +339,7 @@ def plot(
     results: Path = typer.Option(Path("results"), "--results", help="A study folder, or a folder of study folders."),
     out: Optional[Path] = typer.Option(None, "--out", help="Figure folder (OUT/<study>/ for several studies); "
                                        "default <study folder>/figures."),
-    fmt: str = typer.Option("png", "--format", help="png, svg or pdf."),
+    fmt: str = typer.Option("png", "--format", metavar="[png|svg|pdf]", help="The figures' file format."),
     only: Optional[str] = typer.Option(None, "--only", metavar="GROUPS",
                                        help="Comma-separated: paper (figs. 2-10), cases (per-case figures), "
                                        "stability (overview and table); default all."),
@@ -357,8 +390,8 @@ def _figure_progress():
 
 @command
 def bench(
-    horizons: str = typer.Option("5,10,20,40", "--horizons", help="Comma-separated horizons N."),
-    backends: Optional[str] = typer.Option(None, "--backends", help="Comma-separated backends (default: every "
+    horizons: str = typer.Option("5,10,20,40", "--horizons", metavar="N,N,...", help="Comma-separated horizons N."),
+    backends: Optional[str] = typer.Option(None, "--backends", metavar="NAME,NAME,...", help="Comma-separated backends (default: every "
                                            "installed one); cvxpy:SOLVER picks cvxpy's solver, e.g. cvxpy:OSQP; "
                                            "proxsuite-sparse: the MPC's sparse formulation; NAME-trajectory "
                                            "(e.g. proxsuite-trajectory): the trajectory-linearised MPC."),

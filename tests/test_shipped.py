@@ -4,10 +4,12 @@ the package's version, licence and type marker."""
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 
 import pytest
+import typer
 from typer.testing import CliRunner
 
 import quadstudy
@@ -90,5 +92,8 @@ def test_version_licence_and_type_marker_match_the_project():
 def test_option_help_shows_the_choices_not_the_type():
     result = CliRunner().invoke(app, ["run", "--help"], terminal_width=200)
     assert "[proxsuite|cvxpy|daqp]" in result.output and "[local|dask]" in result.output
-    options = [line for line in result.output.splitlines() if "--" in line and "--help" not in line]
-    assert not [line for line in options if "<bool>" in line or "<str>" in line]
+    assert "[png|svg|pdf]" in CliRunner().invoke(app, ["plot", "--help"], terminal_width=200).output
+    for command in [[], *([name] for name in typer.main.get_command(app).commands)]:
+        result = CliRunner().invoke(app, [*command, "--help"], terminal_width=200)
+        assert result.exit_code == 0 and "--help" in result.output
+        assert not re.search(r"<(bool|str)>", result.output), (command, result.output)
