@@ -291,6 +291,8 @@ def report(
 
     if format == "html" and (pivot or compare):
         _fail(["--format html: the page holds every table; --pivot and --compare are for the text formats"])
+    if format == "html" and out is None and _stdout_is_terminal():
+        _fail(["--format html: the page (megabytes, figures inline) is not for a terminal; give --out report.html"])
     if out is not None:
         from quadstudy.results.folder import check_output_file
 
@@ -304,6 +306,13 @@ def report(
 
         write_atomic(out, text)
         typer.echo(f"wrote {out}", err=True)
+
+
+def _stdout_is_terminal() -> bool:
+    """Whether standard output is a terminal (not a pipe or file)."""
+    import sys
+
+    return sys.stdout.isatty()
 
 
 def _html_page(reports, results: Path) -> str:

@@ -158,6 +158,17 @@ def test_no_results_is_an_error_that_says_what_to_run(tmp_path):
     assert result.exit_code == 2 and "Invalid value for '--format'" in result.output
 
 
+def test_html_is_refused_on_a_terminal_and_allowed_into_a_pipe(tmp_path, monkeypatch):
+    write_summary(tmp_path, "step_response", [row("step_response-pid", **STEP_PID)])
+    command = ["report", "--results", str(tmp_path), "--format", "html"]
+    piped = CliRunner().invoke(app, command)  # CliRunner's standard output is no terminal
+    assert piped.exit_code == 0 and "<html" in piped.stdout
+    monkeypatch.setattr("quadstudy.cli._stdout_is_terminal", lambda: True)
+    result = CliRunner().invoke(app, command)
+    assert result.exit_code == 2 and result.output.strip().splitlines() == [
+        "--format html: the page (megabytes, figures inline) is not for a terminal; give --out report.html"]
+
+
 def test_outside_a_checkout_the_hint_names_the_shipped_study(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     result = CliRunner().invoke(app, ["report", "--results", "nowhere"])
