@@ -17,7 +17,7 @@ from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
 from quadstudy.results import mcapfile, scene
-from quadstudy.results.mcaplog import encode_case_log, read_case_log, write_case_log
+from quadstudy.results.mcaplog import encode_case_log, read_case_log, to_trajectory, write_case_log
 from quadstudy.results.scene import BODY, ROTOR_POSITIONS, SCENE_TOPICS, WORLD
 from quadstudy.results.trajectory import Trajectory
 from quadstudy.run.runner import run_study
@@ -130,6 +130,15 @@ def test_thrust_arrows_sit_on_the_rotors_and_scale_with_the_total_thrust(flown):
             assert [position[a] for a in "xyz"] == [arm * c for c in ROTOR_POSITIONS[i]]
             tip = rotation(arrow["pose"]["orientation"]) @ [1.0, 0.0, 0.0]  # arrows point along their x
             np.testing.assert_allclose(tip, [0.0, 0.0, np.sign(thrust)], atol=1e-12)
+
+
+def test_a_log_rewritten_from_its_definition_keeps_the_vehicle_that_flew(flown, tmp_path):
+    """The airframe comes from the definition's resolved parameters (mass 2 kg here), not from Table 1."""
+    log = read_case_log(flown)
+    copy = tmp_path / "copy.mcap"
+    write_case_log(copy, to_trajectory(log), log.definition, log.versions)
+    airframe = [body for _, _, body in scene_messages(flown)["/scene/airframe"]]
+    assert [body for _, _, body in scene_messages(copy)["/scene/airframe"]] == airframe
 
 
 def test_the_torque_equations_place_the_rotors():

@@ -53,12 +53,11 @@ from quadstudy.results.trajectory import (
     STATE_NAMES,
     Trajectory,
 )
-from quadstudy.vehicle.params import QuadParams
+from quadstudy.vehicle.params import ParameterOverrides, QuadParams
 
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 TOPIC_ORDER = ("/state", "/reference", "/input", "/solver", "/disturbance", "/measurement")
 TIME_FIELD = "log_time_ns"  # the extra array read_case_log adds to every topic
-TABLE_1 = QuadParams()  # the default vehicle of the 3-D airframe
 
 _NUMBER = {"type": "number"}
 _NULLABLE = {"type": ["number", "null"]}
@@ -151,21 +150,19 @@ def write_case_log(
     *,
     case_id: str | None = None,
     extra_metadata: dict[str, dict[str, str]] | None = None,
-    vehicle: QuadParams = TABLE_1,
 ) -> None:
     """Write one case's MCAP log at ``path``, atomically (see the module docstring for the layout).
 
     definition: the full resolved case definition (JSON-serialisable; numpy scalars and arrays are
     converted). case_id: the ``id`` metadata; default ``definition["id"]``.
     versions: package name -> version string. extra_metadata: further metadata records (name ->
-    str -> str), written after ``case`` and ``versions``. vehicle: the plant's parameters, for the
-    3-D airframe (arm length, hover thrust m g / 4); default Table 1.
+    str -> str), written after ``case`` and ``versions``. The 3-D airframe (arm length, hover thrust
+    m g / 4) is the plant's vehicle: the definition's resolved ``parameters`` (Table 1 without them).
     Raises ValueError (nothing written, an existing ``path`` untouched) on non-finite data,
     inconsistent shapes, an unknown status, a missing case id or a definition that is not JSON
     (TypeError for a non-string version). Any failure while writing removes the temporary file.
     """
-    data = encode_case_log(trajectory, definition, versions, case_id=case_id, extra_metadata=extra_metadata,
-                           vehicle=vehicle)
+    data = encode_case_log(trajectory, definition, versions, case_id=case_id, extra_metadata=extra_metadata)
     write_atomic(path, data)
 
 
@@ -176,7 +173,6 @@ def encode_case_log(
     *,
     case_id: str | None = None,
     extra_metadata: dict[str, dict[str, str]] | None = None,
-    vehicle: QuadParams = TABLE_1,
 ) -> bytes:
     """The bytes of the MCAP log ``write_case_log`` writes (same arguments, same errors), for a
     process that computes a case while another one writes the file."""
@@ -189,7 +185,7 @@ def encode_case_log(
     sequence = list(range(len(t_ns)))
     channels = [_channel(topic, TOPIC_SCHEMAS[topic]["title"], _schema_data(topic), t_ns, sequence, messages)
                 for topic, messages in payloads]
-    channels += _scene_channels(trajectory, t_ns, sequence, vehicle)
+    channels += _scene_channels(trajectory, t_ns, sequence, _plant_vehicle(definition))
     return mcap_bytes(channels, records, library=f"quadstudy/{__version__} (results/mcapfile.py, {LIBRARY_IDENTIFIER} records)")
 
 
@@ -201,6 +197,11 @@ def _channel(topic: str, title: str, schema: bytes, t_ns: list[int], sequence: l
 @functools.cache
 def _schema_data(topic: str) -> bytes:
     return json.dumps(TOPIC_SCHEMAS[topic], separators=(",", ":"), ensure_ascii=False).encode()
+
+
+def _plant_vehicle(definition: dict) -> QuadParams:
+    """The vehicle that flew: the definition's resolved ``parameters`` on Table 1 (ValueError if invalid)."""
+    return ParameterOverrides.model_validate(definition.get("parameters") or {}).parameters()
 
 
 def _scene_channels(traj: Trajectory, t_ns: list[int], sequence: list[int], vehicle: QuadParams) -> list:

@@ -48,7 +48,6 @@ from quadstudy.run.simulate import simulate
 from quadstudy.run.stop import RunStopped, Terminated
 from quadstudy.study.case import CaseSpec
 from quadstudy.study.definition import Study
-from quadstudy.vehicle.params import QuadParams
 
 #: The MCAP metadata record that lets ``resume`` reuse a log: case_hash, summary_row (JSON).
 RUN_RECORD = "quadstudy.run"
@@ -136,8 +135,7 @@ def compute_case(case: CaseSpec) -> CaseResult:
 def _result(case: CaseSpec, trajectory: Trajectory) -> CaseResult:
     row_text = row_to_json(_summary(case, trajectory))
     record = {"case_hash": case.content_hash(), "summary_row": row_text}
-    log = encode_case_log(trajectory, case.definition(), package_versions(), extra_metadata={RUN_RECORD: record},
-                          vehicle=case.parameters.apply(QuadParams()))
+    log = encode_case_log(trajectory, case.definition(), package_versions(), extra_metadata={RUN_RECORD: record})
     return CaseResult(_outcome(case, trajectory.status, trajectory.message, row_from_json(row_text)), log)
 
 
