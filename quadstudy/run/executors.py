@@ -23,6 +23,7 @@ results are consumed (written) as they come.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import signal
@@ -191,7 +192,9 @@ def connect_dask(address: str):
 
 
 def close_dask(client) -> None:
-    """Close the client whatever state its scheduler is in (gone, hung); never raises."""
+    """Close the client whatever state its scheduler is in (gone, hung), without its log's tracebacks
+    (a reconnect cancelled by the close logs one); never raises."""
+    logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
     try:
         client.close(timeout=CONNECT_TIMEOUT)
     except Exception:
@@ -216,10 +219,14 @@ def dask(function: Callable, items: list, client) -> Iterator[tuple[int, Any]]:
         return future
 
     def lost(error: BaseException | None) -> SchedulerLost:
-        why = f" ({type(error).__name__}: {error})" if error is not None else ""
+        first = str(error).strip().splitlines()[0] if error is not None and str(error).strip() else ""
+        why = f" ({type(error).__name__}: {first})" if error is not None else ""
         return SchedulerLost(f"--scheduler {client.scheduler.address}: the Dask scheduler stopped answering{why}")
 
     cursor = min(window, len(items))
+    quiet = logging.getLogger("distributed.client")  # a lost scheduler is said in one line by the run,
+    level = quiet.level                                 # not in the client's log tracebacks
+    quiet.setLevel(logging.CRITICAL)
     try:
         completed = as_completed([submit(index) for index in range(cursor)], loop=client.loop)
         for future in completed:
@@ -238,6 +245,7 @@ def dask(function: Callable, items: list, client) -> Iterator[tuple[int, Any]]:
     except (OSError, RuntimeError) as error:  # CommClosedError, ClosedClientError: the scheduler is gone
         raise lost(error) from None
     finally:
+        quiet.setLevel(level)
         if outstanding and client.status == "running":  # interrupted: the cluster need not finish them
             try:
                 client.cancel([future for future, _ in outstanding.values()])
