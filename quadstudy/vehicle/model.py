@@ -142,7 +142,7 @@ class LinearModel:
     c: np.ndarray
 
     @classmethod
-    def at_hover(cls, params: QuadParams, ts: float) -> "LinearModel":
+    def at_hover(cls, params: QuadParams, ts: float) -> LinearModel:
         """The model of ``params`` at ``ts``, built once per process (``HOVER_MODELS``)."""
         key = (params, ts)
         if key not in HOVER_MODELS:
@@ -152,7 +152,7 @@ class LinearModel:
         return HOVER_MODELS[key]
 
     @classmethod
-    def linearised(cls, params: QuadParams, ts: float) -> "LinearModel":
+    def linearised(cls, params: QuadParams, ts: float) -> LinearModel:
         """The model computed (complex-step Jacobians, ZOH), its arrays read-only (it may be shared)."""
         a, b = jacobians(params)
         e = force_input_matrix(params)
