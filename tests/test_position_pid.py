@@ -64,7 +64,7 @@ def test_its_z_loop_is_the_papers_altitude_pid(make_case):
 
 
 def test_the_input_bound_is_resolved_and_only_for_position_loops(make_case):
-    assert make_case(controller=position_pid()).controller.input_bound == "hover"
+    assert make_case(controller=position_pid()).controller.input_bound == 20.0 * 9.81 / 4  # hover, resolved in N
     assert make_case(controller={"kind": "pid"}).controller.input_bound is None
     with pytest.raises(ValueError, match="input_bound clips the position PID"):
         make_case(controller={"kind": "pid", "input_bound": 3.0})

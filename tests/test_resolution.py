@@ -60,3 +60,11 @@ def test_resolution_is_idempotent_and_keeps_given_bounds():
     assert again == case and again.content_hash() == case.content_hash()
     unbounded = CaseSpec(id="b", study="s", controller={"kind": "mpc", "input_bound": None})
     assert unbounded.input_bound is None
+
+
+def test_the_position_pid_bound_is_resolved_on_the_plant_and_the_altitude_pid_reports_the_unenforced_one():
+    position = CaseSpec(id="p", study="s", parameters={"mass": 2.0}, controller={"kind": "pid", "loops": "position"})
+    assert position.controller.input_bound == position.input_bound == 2.0 * 9.81 / 4
+    assert CaseSpec(**position.definition()) == position
+    altitude = CaseSpec(id="a", study="s", parameters={"mass": 2.0}, controller={"kind": "pid"})
+    assert altitude.controller.input_bound is None and altitude.input_bound == 2.0 * 9.81 / 4

@@ -61,7 +61,9 @@ class Cascade:
         params = model.params
         self.spec, self.gravity, self.hover = spec, params.gravity, params.hover_thrust_per_rotor
         self.mixer = torque_mixer(model)
-        self.bound = self.hover if spec.input_bound == "hover" else spec.input_bound
+        if spec.input_bound == "hover":
+            raise ValueError("input_bound 'hover' is resolved by the case (study.resolution): build the PID from a CaseSpec")
+        self.bound = spec.input_bound
 
     def input(self, x: np.ndarray, u_z: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
         """u (4,) N from the state x (12,), the altitude loop's per-rotor u_z (4,) and the target

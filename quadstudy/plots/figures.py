@@ -53,12 +53,12 @@ ROW_HEIGHT = 1.9
 def input_bound(spec: CaseSpec) -> tuple[float | None, str]:
     """The per-rotor input bound |u_i| <= b of a case (N), and where it comes from.
 
-    The case's resolved bound (``CaseSpec.input_bound``): the MPC's (null = unconstrained); for a PID
-    m g / 4 of the plant, the bound of eq. 4.17 that the PID does not enforce.
+    The case's resolved bound (``CaseSpec.input_bound``): the controller's (null = unconstrained); for
+    the altitude PID m g / 4 of the plant, the bound of eq. 4.17 that it does not enforce.
     """
     bound = spec.input_bound
-    if spec.controller.kind != "mpc":
-        return bound, f"m g/4, m = {spec.vehicle.mass:g} kg, not enforced by the PID"
+    if spec.controller.kind == "pid" and spec.controller.loops == "altitude":
+        return bound, f"m g/4, m = {spec.vehicle.mass:g} kg, not enforced by the altitude PID"
     if bound is None:
         return None, "none (input_bound: null)"
     return bound, f"input bound of the case, {bound:g} N"

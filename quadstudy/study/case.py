@@ -127,9 +127,9 @@ class CaseSpec(CaseSettings):
 
     @property
     def input_bound(self) -> float | None:
-        """|u_i| bound (N): the MPC's resolved bound (None = unconstrained); for a PID, m g / 4 of the
-        plant, the bound of eq. 4.17 that the altitude PID does not enforce."""
-        if self.controller.kind != "mpc":
+        """|u_i| bound (N): the controller's resolved bound (None = unconstrained); for the altitude
+        PID, m g / 4 of the plant, the bound of eq. 4.17 that it does not enforce."""
+        if self.controller.kind == "pid" and self.controller.loops == "altitude":
             return self.vehicle.hover_thrust_per_rotor
         return self.controller.input_bound
 

@@ -25,12 +25,15 @@ def full_overrides(params: QuadParams) -> ParameterOverrides:
 
 
 def resolve_controller(controller, plant: QuadParams):
-    """The controller spec with its model vehicle and input bound resolved (PIDs have neither)."""
-    if controller.kind != "mpc":
-        return controller
-    model = controller.model_parameters.apply(plant)
-    bound = model.hover_thrust_per_rotor if controller.input_bound == "hover" else controller.input_bound
-    return controller.model_copy(update={"model_parameters": full_overrides(model), "input_bound": bound})
+    """The controller spec with its model vehicle (MPC) and its input bound resolved: ``hover`` is
+    m g / 4 of the vehicle the controller models (the MPC's model, a PID's plant)."""
+    update, model = {}, plant
+    if controller.kind == "mpc":
+        model = controller.model_parameters.apply(plant)
+        update["model_parameters"] = full_overrides(model)
+    if getattr(controller, "input_bound", None) == "hover":
+        update["input_bound"] = model.hover_thrust_per_rotor
+    return controller.model_copy(update=update) if update else controller
 
 
 def resolved_fields(parameters: ParameterOverrides, controller) -> dict:
