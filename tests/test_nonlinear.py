@@ -161,3 +161,18 @@ def test_summary_and_validate_say_where_the_reference_asks_too_much(make_case, t
     notes = [line for line in result.output.splitlines() if line.startswith("note:")]
     assert result.exit_code == 0 and len(notes) == 1
     assert "2 case(s)" in notes[0] and "from t = 18.53 s" in notes[0] and "2.19 g at t = 19.02 s" in notes[0]
+
+
+
+def test_the_trajectory_mpc_applies_the_bound_the_case_resolved_and_refuses_an_unresolved_hover(make_case):
+    from quadstudy.controllers.base import StepLog
+    from quadstudy.controllers.specs import MPCSpec
+
+    case = make_case(plant="nonlinear", parameters={"mass": 2.0}, controller=TRAJECTORY_MPC)
+    model, time = LinearModel.at_hover(case.model_vehicle, case.sample_time), 0.2 * np.arange(3)
+    controller = case.controller.build()
+    controller.start(model, case.reference, time, StepLog.empty(3), np.zeros(12))
+    assert controller._input_bound == case.controller.input_bound == 2.0 * 9.81 / 4
+    unresolved = MPCSpec(kind="mpc", linearization="trajectory").build()
+    with pytest.raises(ValueError, match="input_bound 'hover' is resolved by the case"):
+        unresolved.start(model, case.reference, time, StepLog.empty(3), np.zeros(12))

@@ -36,7 +36,7 @@ from scipy.linalg import cho_factor, cho_solve
 from quadstudy.backends import make_backend
 from quadstudy.backends.base import SOLVER_ERROR, USABLE, QPStructure
 from quadstudy.controllers.base import ControlAction, Controller
-from quadstudy.controllers.mpc.problem import weights
+from quadstudy.controllers.mpc.problem import resolved_input_bound, weights
 from quadstudy.controllers.mpc.soft import SoftQP
 from quadstudy.controllers.statuses import SOFT, UNCONSTRAINED
 from quadstudy.vehicle.model import (
@@ -234,7 +234,7 @@ class TrajectoryMPC(Controller):
         stage, terminal, r, gain = weights(spec, model)
         self._weights = (stage, terminal, r)
         self._gain = np.zeros_like(gain) if spec.condensing == "plain" else gain
-        self._input_bound = model.params.hover_thrust_per_rotor if spec.input_bound == "hover" else spec.input_bound
+        self._input_bound = resolved_input_bound(spec)
         self._angle_bound = None if spec.angle_bounds is None else np.asarray(spec.angle_bounds)
         self._params, self._ts, self._log = model.params, model.ts, log
         preview_time = time[0] + model.ts * np.arange(len(time) + horizon)

@@ -19,6 +19,14 @@ from quadstudy.vehicle.model import (
 )
 
 
+def resolved_input_bound(spec: MPCSpec) -> float | None:
+    """The MPC's |u_i| bound (N) or None, as the case resolved it (``study.resolution``): a spec
+    still saying ``hover`` was not built from a CaseSpec."""
+    if spec.input_bound == "hover":
+        raise ValueError("input_bound 'hover' is resolved by the case (study.resolution): build the MPC from a CaseSpec")
+    return spec.input_bound
+
+
 @dataclass(frozen=True)
 class MPCProblem:
     """a (12, 12), b (12, 4): the discrete model; stage Q_s, terminal P (12, 12), input_weight R
@@ -40,12 +48,10 @@ class MPCProblem:
 
     @classmethod
     def of(cls, spec: MPCSpec, model: LinearModel) -> MPCProblem:
-        if spec.input_bound == "hover":
-            raise ValueError("input_bound 'hover' is resolved by the case (study.resolution): build the MPC from a CaseSpec")
         stage, terminal, r, gain = weights(spec, model)
         return cls(
             a=model.ad, b=model.bd, stage=stage, terminal=terminal, input_weight=r, lqr_gain=gain,
-            horizon=spec.horizon, prestabilizing=spec.condensing != "plain", input_bound=spec.input_bound,
+            horizon=spec.horizon, prestabilizing=spec.condensing != "plain", input_bound=resolved_input_bound(spec),
             angle_bounds=None if spec.angle_bounds is None else np.asarray(spec.angle_bounds),
             ref_index=np.concatenate([OUTPUT_INDEX, VELOCITY_INDEX]) if spec.velocity_reference else OUTPUT_INDEX)
 
