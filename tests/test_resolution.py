@@ -49,6 +49,7 @@ def test_a_log_alone_names_the_vehicle_that_flew_and_the_bound_that_applied(tmp_
     assert mpc["controller"]["input_bound"] == 2.5 * 9.81 / 4  # 'hover' of the MPC's model, in N
     pid = logged_definition(tmp_path / "resolved" / "resolved-pid.mcap")
     assert pid["parameters"]["mass"] == 2.0 and pid["parameters"]["principal_inertias"] == [0.18] * 3
+    assert mpc["tracking_limit"] == pid["tracking_limit"] == "never"  # 'auto' in the paper's setting
 
 
 def test_resolution_is_idempotent_and_keeps_given_bounds():
@@ -68,3 +69,18 @@ def test_the_position_pid_bound_is_resolved_on_the_plant_and_the_altitude_pid_re
     assert CaseSpec(**position.definition()) == position
     altitude = CaseSpec(id="a", study="s", parameters={"mass": 2.0}, controller={"kind": "pid"})
     assert altitude.controller.input_bound is None and altitude.input_bound == 2.0 * 9.81 / 4
+
+
+def test_tracking_limit_auto_is_resolved_to_the_limit_that_applies_so_a_changed_rule_changes_the_hash():
+    def case(**settings):
+        return CaseSpec(id="a", study="s", **settings)
+
+    assert case().tracking_limit == "never" and case().position_limit is None  # linear plant, hover MPC
+    nonlinear = case(plant="nonlinear")
+    assert nonlinear.tracking_limit == 5.0 == nonlinear.position_limit
+    assert case(controller={"kind": "mpc", "linearization": "trajectory"}).tracking_limit == 5.0
+    assert case(plant="nonlinear", tracking_limit=7.5).tracking_limit == 7.5
+    assert case(plant="nonlinear", tracking_limit="never").tracking_limit == "never"
+    assert nonlinear.content_hash() == case(plant="nonlinear", tracking_limit=5.0).content_hash()
+    assert nonlinear.content_hash() != case(plant="nonlinear", tracking_limit=6.0).content_hash()
+    assert CaseSpec(**nonlinear.definition()) == nonlinear

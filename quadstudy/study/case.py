@@ -21,7 +21,7 @@ from quadstudy.controllers import ControllerSpec, MPCSpec
 from quadstudy.results.trajectory import STATE_NAMES
 from quadstudy.signals.disturbances import Disturbance, MeasurementNoise
 from quadstudy.signals.references import Reference, StepReference
-from quadstudy.study.resolution import resolved_fields
+from quadstudy.study.resolution import AUTO_TRACKING_LIMIT, resolve_tracking_limit, resolved_fields
 from quadstudy.vehicle.flatness import Shortfall, demand, fine_grid, shortfall
 from quadstudy.vehicle.params import ParameterOverrides, QuadParams
 from quadstudy.vehicle.plant_specs import PlantSpec, plant_spec
@@ -31,11 +31,6 @@ StateName = Literal["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot"
 MAX_SAMPLES = 1_000_000
 #: duration / sample_time may differ from a whole number by this much (decimal steps such as 0.2).
 GRID_TOLERANCE = 1e-9
-#: ``tracking_limit: auto`` (the default), m, for every case but the paper's setting: the linear plant
-#: with a controller designed on it (the hover MPC, whose model is that plant, or a PID). There the
-#: default is no limit: two of the paper_match stability cases track the path with errors of 5.1 and
-#: 10.8 m and end ``ok`` (the golden tables); a limit of a few metres would call them lost.
-AUTO_TRACKING_LIMIT = 5.0
 
 
 class CaseSettings(BaseModel):
@@ -91,10 +86,8 @@ class CaseSettings(BaseModel):
     @property
     def position_limit(self) -> float | None:
         """The resolved ``tracking_limit`` (m), None for no limit."""
-        if self.tracking_limit != "auto":
-            return None if self.tracking_limit == "never" else self.tracking_limit
-        paper_setting = self.plant == "linear" and getattr(self.controller, "linearization", "hover") == "hover"
-        return None if paper_setting else AUTO_TRACKING_LIMIT
+        limit = resolve_tracking_limit(self.tracking_limit, self.plant, self.controller)
+        return None if limit == "never" else limit
 
 
 class CaseSpec(CaseSettings):
@@ -109,7 +102,7 @@ class CaseSpec(CaseSettings):
     def _resolve(self) -> "CaseSpec":
         """Effective parameters resolved once, here (``resolution``): idempotent, so a definition read
         back from a log gives the same case."""
-        for name, value in resolved_fields(self.parameters, self.controller).items():
+        for name, value in resolved_fields(self.parameters, self.controller, self.plant, self.tracking_limit).items():
             object.__setattr__(self, name, value)
         return self
 

@@ -5,6 +5,7 @@ vehicle the controller modelled and what bound held, and no reader has to re-der
 - ``parameters``: the plant's vehicle, Table 1 (``QuadParams``) with the study's overrides applied.
 - MPC ``model_parameters``: the controller's model vehicle, the plant's with the MPC's overrides.
 - MPC ``input_bound``: |u_i| in N; ``hover`` = m g / 4 of the controller's model (SPEC section 2).
+- ``tracking_limit``: ``auto`` becomes the limit in m, or ``never`` in the paper's setting.
 """
 
 from __future__ import annotations
@@ -13,6 +14,12 @@ from dataclasses import asdict
 from functools import lru_cache
 
 from quadstudy.vehicle.params import ParameterOverrides, QuadParams
+
+#: ``tracking_limit: auto`` (the default), m, for every case but the paper's setting: the linear plant
+#: with a controller designed on it (the hover MPC, whose model is that plant, or a PID). There the
+#: default is no limit: two of the paper_match stability cases track the path with errors of 5.1 and
+#: 10.8 m and end ``ok`` (the golden tables); a limit of a few metres would call them lost.
+AUTO_TRACKING_LIMIT = 5.0
 
 
 @lru_cache(maxsize=1024)
@@ -36,7 +43,19 @@ def resolve_controller(controller, plant: QuadParams):
     return controller.model_copy(update=update) if update else controller
 
 
-def resolved_fields(parameters: ParameterOverrides, controller) -> dict:
-    """The case fields that resolution fills in, from the case's ``parameters`` and ``controller``."""
-    plant = parameters.apply(QuadParams())
-    return {"parameters": full_overrides(plant), "controller": resolve_controller(controller, plant)}
+def resolve_tracking_limit(limit, plant, controller):
+    """The ``tracking_limit`` that applies (m, or ``never``): ``auto`` is ``never`` in the paper's
+    setting (the linear plant flown by the hover MPC or a PID, whose model is that plant), else
+    ``AUTO_TRACKING_LIMIT``; a number or ``never`` stays as given."""
+    if limit != "auto":
+        return limit
+    paper_setting = plant == "linear" and getattr(controller, "linearization", "hover") == "hover"
+    return "never" if paper_setting else AUTO_TRACKING_LIMIT
+
+
+def resolved_fields(parameters: ParameterOverrides, controller, plant, tracking_limit) -> dict:
+    """The case fields that resolution fills in, from the case's ``parameters``, ``controller``,
+    ``plant`` and ``tracking_limit``."""
+    vehicle = parameters.apply(QuadParams())
+    return {"parameters": full_overrides(vehicle), "controller": resolve_controller(controller, vehicle),
+            "tracking_limit": resolve_tracking_limit(tracking_limit, plant, controller)}
