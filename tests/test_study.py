@@ -7,7 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from quadstudy.cli import app
-from quadstudy.study.definition import StudyError, load_study
+from quadstudy.study.definition import StudyError, json_schema, load_study
 
 
 def write(tmp_path, text, name="study.yaml"):
@@ -151,3 +151,19 @@ def test_case_ids_are_plain_file_names(tmp_path):
           reference: [{kind: step, value: 2.0}, {kind: hover, position: [1, 2, 3]}]
     """)).cases]
     assert all(re.fullmatch(NAME_PATTERN.strip("^$"), case_id.replace("-", "_")) for case_id in ids), ids
+
+
+def _undescribed(node, where: str = "") -> list[str]:
+    """Key paths of every property in a JSON Schema (any depth, $defs included) with no description."""
+    if isinstance(node, list):
+        return [path for item in node for path in _undescribed(item, where)]
+    if not isinstance(node, dict):
+        return []
+    missing = [f"{where}.{name}" for name, prop in node.get("properties", {}).items()
+               if not str(prop.get("description", "")).strip()]
+    return missing + [path for key, value in node.items() for path in _undescribed(value, f"{where}/{key}")]
+
+
+def test_every_schema_property_has_a_description():
+    missing = _undescribed(json_schema())
+    assert not missing, f"{len(missing)} properties of `quadstudy schema` have no description: {missing}"

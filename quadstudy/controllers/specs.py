@@ -32,19 +32,25 @@ class MPCSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    kind: Literal["mpc"]
+    kind: Literal["mpc"] = Field(description="selects this controller: the MPC of section 4")
     label: Label = None
-    horizon: PositiveInt = 5
+    horizon: PositiveInt = Field(5, description="prediction horizon N (samples)")
     q: PositiveFloat = Field(1e3, description="output (or state) tracking weight")
     r: PositiveFloat = Field(1.0, description="input weight, R = r I_4")
-    cost: Literal["output", "state"] = "output"
-    terminal: Literal["dare", "stage", "none"] = "dare"
-    velocity_reference: bool = False
+    cost: Literal["output", "state"] = Field(
+        "output", description="output: weight the tracking error of x, y, z, psi; state: of all 12 states")
+    terminal: Literal["dare", "stage", "none"] = Field(
+        "dare", description="terminal weight P: dare (Riccati solution, eqs. 4.3-4.4), stage (P = Q_s), none")
+    velocity_reference: bool = Field(False, description="also track the reference's velocities")
     input_bound: Union[PositiveFloat, Literal["hover"], None] = Field(
         "hover", description="|u_i| bound in N; 'hover' = m g / 4; null = unconstrained")
-    angle_bounds: Union[tuple[PositiveFloat, PositiveFloat, PositiveFloat], None] = (math.pi, math.pi / 2, math.pi)
-    backend: Literal[tuple(REGISTRY)] = DEFAULT_BACKEND  # type: ignore[valid-type]
-    solver_settings: dict[str, Any] = Field(default_factory=dict)
+    angle_bounds: Union[tuple[PositiveFloat, PositiveFloat, PositiveFloat], None] = Field(
+        (math.pi, math.pi / 2, math.pi), description="|phi|, |theta|, |psi| bounds (rad) on the predicted "
+        "states; null: none")
+    backend: Literal[tuple(REGISTRY)] = Field(  # type: ignore[valid-type]
+        DEFAULT_BACKEND, description="the QP solver that solves each step's problem")
+    solver_settings: dict[str, Any] = Field(
+        default_factory=dict, description="passed to the backend (e.g. {eps_abs: 1.0e-10} for proxsuite)")
     shortcut: bool = Field(True, description="take the unconstrained minimiser when it is feasible")
     condensing: Literal["prestabilized", "plain"] = Field(
         "prestabilized", description="plain: u_i = v_i (eqs. 4.6-4.9 as printed); prestabilized: "
@@ -54,7 +60,9 @@ class MPCSpec(BaseModel):
         "ProxQP sparse; proxsuite backend only), same answer; the shortcut stays the condensed minimiser")
     fallback: Literal["shift", "hold", "zero", "soft"] = Field("shift", description="input when the QP fails; soft: "
                                                                "the QP with slack-penalised angle bounds (soft.py)")
-    model_parameters: ParameterOverrides = Field(default_factory=ParameterOverrides)
+    model_parameters: ParameterOverrides = Field(
+        default_factory=ParameterOverrides, description="the MPC's own model: changes to the plant's "
+        "parameters (a model mismatch); empty: the plant's")
     linearization: Literal["hover", "trajectory"] = Field(
         "hover", description="hover: the model linearised at hover (the paper's); trajectory: the nonlinear model "
         "linearised along the previous plan at every step (controllers/mpc/ltv.py)")
@@ -81,12 +89,13 @@ class MPCSpec(BaseModel):
 class PIDSpec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    kind: Literal["pid"]
+    kind: Literal["pid"] = Field(description="selects this controller: the PID of section 3.1")
     label: Label = None
-    kp: NonNegativeFloat = 20.0
-    ki: NonNegativeFloat = 0.0
-    kd: NonNegativeFloat = 20.0
-    mode: Literal["continuous", "discrete"] = "continuous"
+    kp: NonNegativeFloat = Field(20.0, description="proportional gain K_p of the z loop (N/m, per rotor)")
+    ki: NonNegativeFloat = Field(0.0, description="integral gain K_i of the z loop (N/(m s), per rotor)")
+    kd: NonNegativeFloat = Field(20.0, description="derivative gain K_d of the z loop (N s/m, per rotor)")
+    mode: Literal["continuous", "discrete"] = Field(
+        "continuous", description="continuous: acts between samples (as a Simulink block); discrete: held")
     derivative: Literal["error", "measurement"] = Field("error", description="differentiate e or -z")
     loops: Literal["altitude", "position"] = Field(
         "altitude", description="altitude: the paper's z loop alone; position: x/y, attitude and yaw loops too "

@@ -26,9 +26,11 @@ def at_or_after(t: np.ndarray, instant: float) -> np.ndarray:
 class _Force(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    direction: Union[Literal["x", "y", "z"], tuple[float, float, float]] = "x"
+    direction: Union[Literal["x", "y", "z"], tuple[float, float, float]] = Field(
+        "x", description="world axis x, y or z, or a vector [dx, dy, dz] (normalised)")
     magnitude: float = Field(description="N, or multiples of m g with units: weight")
-    units: Literal["newton", "weight"] = "newton"
+    units: Literal["newton", "weight"] = Field(
+        "newton", description="newton: magnitude in N; weight: in multiples of the plant's m g")
 
     @field_validator("direction")
     @classmethod
@@ -59,9 +61,9 @@ class _Force(BaseModel):
 class PulseForce(_Force):
     """On for start <= t < end (s); SPEC's disturbance rejection uses [5, 6)."""
 
-    kind: Literal["pulse"]
-    start: float = Field(ge=0)
-    end: float
+    kind: Literal["pulse"] = Field(description="selects this force: on between start and end")
+    start: float = Field(ge=0, description="when the force comes on (s)")
+    end: float = Field(description="when the force goes off (s), after start")
 
     @model_validator(mode="after")
     def _ordered(self):
@@ -76,8 +78,8 @@ class PulseForce(_Force):
 class StepForce(_Force):
     """On from ``start`` (s) onward."""
 
-    kind: Literal["step"]
-    start: float = Field(0.0, ge=0)
+    kind: Literal["step"] = Field(description="selects this force: on from start onward")
+    start: float = Field(0.0, ge=0, description="when the force comes on (s)")
 
     def profile(self, t):
         return at_or_after(t, self.start).astype(float)
@@ -86,10 +88,10 @@ class StepForce(_Force):
 class SineForce(_Force):
     """magnitude * sin(2 pi frequency t + phase) from ``start`` on; frequency in Hz, phase in rad."""
 
-    kind: Literal["sine"]
-    frequency: float = Field(gt=0)
-    phase: float = 0.0
-    start: float = Field(0.0, ge=0)
+    kind: Literal["sine"] = Field(description="selects this force: a sinusoid from start on")
+    frequency: float = Field(gt=0, description="f in magnitude sin(2 pi f t + phase) (Hz)")
+    phase: float = Field(0.0, description="phase of the sinusoid (rad)")
+    start: float = Field(0.0, ge=0, description="when the force comes on (s)")
 
     def profile(self, t):
         return np.where(at_or_after(t, self.start), np.sin(2 * np.pi * self.frequency * t + self.phase), 0.0)
@@ -98,8 +100,8 @@ class SineForce(_Force):
 class ImpulseForce(_Force):
     """An impulse of ``magnitude`` N s (or m g s) at the first sample at or after ``time``."""
 
-    kind: Literal["impulse"]
-    time: float = Field(ge=0)
+    kind: Literal["impulse"] = Field(description="selects this disturbance: an impulse (N s) at one sample")
+    time: float = Field(ge=0, description="applied at the first sample at or after this time (s)")
 
     def profile(self, t):
         return np.zeros(len(t))
@@ -123,9 +125,10 @@ class MeasurementNoise(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    std: float = Field(gt=0)
+    std: float = Field(gt=0, description="standard deviation, in each state's own unit (m, rad, m/s, rad/s)")
     states: list[Literal["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot", "p", "q", "r"]] = Field(
-        default=["x", "y", "z", "psi"], min_length=1
+        default=["x", "y", "z", "psi"], min_length=1,
+        description="the measured states the noise is added to (default: the outputs x, y, z, psi)"
     )
 
 

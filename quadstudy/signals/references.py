@@ -56,9 +56,9 @@ class _Reference(BaseModel):
 class HoverReference(_Reference):
     """A fixed point: hold ``position`` (m) with heading ``psi`` (rad)."""
 
-    kind: Literal["hover"]
-    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    psi: float = 0.0
+    kind: Literal["hover"] = Field(description="selects this reference: hold one point")
+    position: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="(x, y, z) held (m)")
+    psi: float = Field(0.0, description="heading held (rad)")
 
     def outputs(self, t):
         return np.tile([*self.position, self.psi], (len(t), 1))
@@ -67,11 +67,11 @@ class HoverReference(_Reference):
 class StepReference(_Reference):
     """``initial`` (x, y, z, psi) before ``time`` (s), then ``axis`` set to ``value`` (SPEC: z_r = 1)."""
 
-    kind: Literal["step"]
-    axis: Literal["x", "y", "z", "psi"] = "z"
-    value: float = 1.0
-    time: float = 0.0
-    initial: Point = (0.0, 0.0, 0.0, 0.0)
+    kind: Literal["step"] = Field(description="selects this reference: a step of one output axis")
+    axis: Literal["x", "y", "z", "psi"] = Field("z", description="the output that steps")
+    value: float = Field(1.0, description="the axis's value from `time` on (m, or rad for psi)")
+    time: float = Field(0.0, description="when the step happens (s)")
+    initial: Point = Field((0.0, 0.0, 0.0, 0.0), description="(x, y, z, psi) before the step (m, rad)")
 
     def outputs(self, t):
         out = np.tile(self.initial, (len(t), 1))
@@ -82,12 +82,12 @@ class StepReference(_Reference):
 class ChirpReference(_Reference):
     """``axis`` = offset + amplitude sin(rate t^2) (eq. 6.1: z_r = 1 + sin(0.1 t^2)); others at ``initial``."""
 
-    kind: Literal["chirp"]
-    axis: Literal["x", "y", "z", "psi"] = "z"
-    offset: float = 1.0
-    amplitude: float = 1.0
+    kind: Literal["chirp"] = Field(description="selects this reference: a chirp (eq. 6.1) on one axis")
+    axis: Literal["x", "y", "z", "psi"] = Field("z", description="the output that follows the chirp")
+    offset: float = Field(1.0, description="the chirp's centre value (m, or rad for psi)")
+    amplitude: float = Field(1.0, description="the chirp's amplitude (m, or rad for psi)")
     rate: float = Field(0.1, description="rad/s^2")
-    initial: Point = (0.0, 0.0, 0.0, 0.0)
+    initial: Point = Field((0.0, 0.0, 0.0, 0.0), description="(x, y, z, psi) of the other outputs (m, rad)")
 
     def outputs(self, t):
         out = np.tile(self.initial, (len(t), 1))
@@ -110,9 +110,9 @@ class ChirpReference(_Reference):
 class PathReference(_Reference):
     """The 3-D path of eqs. 6.2-6.4: x = a sin t, y = t cos t, z = c t (a = 5, c = 1), psi = 0."""
 
-    kind: Literal["path3d"]
-    x_amplitude: float = 5.0
-    climb_rate: float = 1.0
+    kind: Literal["path3d"] = Field(description="selects this reference: the 3-D path of eqs. 6.2-6.4")
+    x_amplitude: float = Field(5.0, description="a in x = a sin t (m)")
+    climb_rate: float = Field(1.0, description="c in z = c t (m/s)")
 
     def outputs(self, t):
         t = np.asarray(t, dtype=float)
@@ -131,7 +131,7 @@ class CircleReference(_Reference):
     """A horizontal circle, climbing: x = c_x + radius cos(rate t), y = c_y + radius sin(rate t),
     z = c_z + climb_rate t, psi = 0 (m, rad/s; it starts at (c_x + radius, c_y, c_z))."""
 
-    kind: Literal["circle"]
+    kind: Literal["circle"] = Field(description="selects this reference: a horizontal circle, climbing")
     radius: PositiveFloat = Field(1.0, description="m")
     rate: float = Field(0.5, description="angular rate (rad/s); negative: clockwise seen from above")
     centre: tuple[float, float, float] = Field((0.0, 0.0, 1.0), description="(x, y, z) of the centre (m)")
@@ -162,7 +162,7 @@ class Figure8Reference(_Reference):
     b = ``y_amplitude`` in m, w = ``rate`` in rad/s, z0 = ``height`` in m, c = ``climb_rate`` in m/s).
     One loop of the eight takes 2 pi / w seconds."""
 
-    kind: Literal["figure8"]
+    kind: Literal["figure8"] = Field(description="selects this reference: a figure-eight")
     x_amplitude: float = Field(2.0, description="a (m)")
     y_amplitude: float = Field(1.0, description="b (m)")
     rate: float = Field(0.5, description="w (rad/s)")
@@ -251,7 +251,7 @@ class WaypointReference(_Reference):
     Its acceleration is 0 between the points (the base's ``accelerations``): the corners' impulses are
     left out of the flatness check."""
 
-    kind: Literal["waypoints"]
+    kind: Literal["waypoints"] = Field(description="selects this reference: lines between timed points")
     points: list[Sample] = Field(min_length=1, description=POINTS_HELP)
 
     @model_validator(mode="after")
@@ -270,7 +270,7 @@ class SplineReference(_Reference):
     """A cubic spline through ``points`` = [[t, x, y, z, psi], ...] (t increasing), velocities its
     derivative; held before the first point and after the last."""
 
-    kind: Literal["spline"]
+    kind: Literal["spline"] = Field(description="selects this reference: a cubic spline through timed points")
     points: list[Sample] = Field(min_length=2, description=POINTS_HELP)
     boundary: Literal["clamped", "natural", "not-a-knot"] = Field(
         "clamped", description="end conditions: clamped (zero velocity at the first and last point), natural "
@@ -306,7 +306,7 @@ class FileReference(_Reference):
     context ``{"directory": ...}``, else the working directory) and kept in ``samples``, so the
     case definition says exactly what the case tracked and needs no file to run again."""
 
-    kind: Literal["file"]
+    kind: Literal["file"] = Field(description="selects this reference: timed samples read from a CSV file")
     path: str = Field(description="CSV file with the header t,x,y,z,psi, relative to the study file")
     interpolation: Literal["linear", "cubic"] = Field("linear", description="between samples: straight "
                                                       "lines, or a cubic spline (not-a-knot)")

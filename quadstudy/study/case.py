@@ -42,13 +42,20 @@ class CaseSettings(BaseModel):
     sample_time: PositiveFloat = Field(0.2, description="Ts (s)")
     duration: PositiveFloat = Field(20.0, validate_default=True, description="simulated time T (s)")
     plant: PlantSpec = Field("linear", description="linear | nonlinear | rotorpy | {kind: rotorpy, aero, motor_lag}")
-    parameters: ParameterOverrides = Field(default_factory=ParameterOverrides)
-    initial_state: dict[StateName, float] = Field(default_factory=dict)
-    reference: Reference = Field(default_factory=lambda: StepReference(kind="step"))
-    controller: ControllerSpec = Field(default_factory=lambda: MPCSpec(kind="mpc"))
-    disturbances: list[Disturbance] = Field(default_factory=list)
-    noise: MeasurementNoise | None = None
-    seed: NonNegativeInt = 0
+    parameters: ParameterOverrides = Field(
+        default_factory=ParameterOverrides, description="the plant: changes to Table 1 or to `vehicle`")
+    initial_state: dict[StateName, float] = Field(
+        default_factory=dict, description="x(0) by state name: x y z (m), phi theta psi (rad), "
+        "xdot ydot zdot (m/s), p q r (rad/s); others 0")
+    reference: Reference = Field(
+        default_factory=lambda: StepReference(kind="step"), description="what the outputs track (default: "
+        "the 1 m altitude step)")
+    controller: ControllerSpec = Field(
+        default_factory=lambda: MPCSpec(kind="mpc"), description="the controller (default: the paper's MPC)")
+    disturbances: list[Disturbance] = Field(
+        default_factory=list, description="external forces on the airframe (world frame); they add up")
+    noise: MeasurementNoise | None = Field(None, description="measurement noise; null: exact measurements")
+    seed: NonNegativeInt = Field(0, description="seed of the case's random draws (measurement noise)")
     divergence_limit: PositiveFloat = Field(1e4, description="a state entry beyond this magnitude = diverged")
     tracking_limit: Union[PositiveFloat, Literal["auto", "never"]] = Field(
         "auto", description="a position error |p - p_ref| beyond this (m) = lost; 'auto': "

@@ -74,38 +74,52 @@ class _Strict(BaseModel):
 
 
 class DisturbanceSet(_Strict):
-    label: Name
-    forces: list[Disturbance] = Field(default_factory=list)
+    label: Name = Field(description="the set's label in case ids and axis columns")
+    forces: list[Disturbance] = Field(default_factory=list, description="the forces of this set; they add up")
 
 
 class ParameterSet(ParameterOverrides):
-    label: Name
+    label: Name = Field(description="the set's label in case ids and axis columns")
 
 
 class Matrix(_Strict):
     """Axes of the cartesian product; an axis given must list at least one value (null or [] is an
     error: leave the key out instead)."""
 
-    controller: list[ControllerSpec] = Field(default_factory=list, min_length=1)
-    reference: list[Reference] = Field(default_factory=list, min_length=1)
-    horizon: list[PositiveInt] = Field(default_factory=list, min_length=1)
-    disturbance: list[DisturbanceSet] = Field(default_factory=list, min_length=1)
-    backend: list[Literal[tuple(REGISTRY)]] = Field(default_factory=list, min_length=1)  # type: ignore[valid-type]
-    parameters: list[ParameterSet] = Field(default_factory=list, min_length=1)
-    plant: list[PlantSpec] = Field(default_factory=list, min_length=1)
+    controller: list[ControllerSpec] = Field(
+        default_factory=list, min_length=1,
+        description="whole controller entries (each replaces base.controller)")
+    reference: list[Reference] = Field(
+        default_factory=list, min_length=1,
+        description="whole reference entries (each replaces base.reference)")
+    horizon: list[PositiveInt] = Field(
+        default_factory=list, min_length=1,
+        description="the MPC's horizon N (samples; label N5, ...; a PID case ignores it)")
+    disturbance: list[DisturbanceSet] = Field(
+        default_factory=list, min_length=1,
+        description="labelled force lists (each replaces base.disturbances)")
+    backend: list[Literal[tuple(REGISTRY)]] = Field(  # type: ignore[valid-type]
+        default_factory=list, min_length=1,
+        description="the MPC's QP backend (label: its name; a PID case ignores it)")
+    parameters: list[ParameterSet] = Field(
+        default_factory=list, min_length=1,
+        description="labelled Table 1 changes (merged into base.parameters)")
+    plant: list[PlantSpec] = Field(
+        default_factory=list, min_length=1, description="linear | nonlinear | rotorpy | {kind: rotorpy, ...}")
 
     @field_validator("plant", mode="before")
     @classmethod
     def _plant_strings(cls, plants):
         return [plant_spec(plant) for plant in plants] if isinstance(plants, list) else plants
-    seed: list[NonNegativeInt] = Field(default_factory=list, min_length=1)
+    seed: list[NonNegativeInt] = Field(
+        default_factory=list, min_length=1, description="seeds of the noise (label s0, s1, ...)")
 
 
 class Override(_Strict):
     """Parameter changes for every case whose controller is of ``controller`` kind."""
 
-    controller: Literal["mpc", "pid"]
-    parameters: ParameterOverrides
+    controller: Literal["mpc", "pid"] = Field(description="the controller kind these changes apply to")
+    parameters: ParameterOverrides = Field(description="the changes to those cases' plant parameters")
 
 
 class StudyFile(_Strict):
@@ -114,7 +128,7 @@ class StudyFile(_Strict):
     model_config = ConfigDict(extra="forbid", frozen=True, title="quadstudy study file")
 
     study: Name = Field(description="output folder under the results root, and the case-id prefix")
-    description: str = ""
+    description: str = Field("", description="free text about the study, for its readers")
     profile: Name = Field("custom", description="label carried into every case and the report")
     base: CaseSettings = Field(default_factory=CaseSettings, description="the settings every case starts from")
     matrix: Matrix = Field(default_factory=Matrix, description="axes whose cartesian product gives the cases")

@@ -8,7 +8,7 @@ from functools import cached_property
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, PositiveFloat
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat
 
 #: Rotor i's (x, y) position in the body frame per unit arm length, and its yaw direction (+1: its
 #: drag torque is +K_m/K_f per newton about body z). plus: the paper's numbering, rotor 1 at -x, 2 at
@@ -91,16 +91,22 @@ class ParameterOverrides(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    vehicle: Literal[tuple(VEHICLES)] | None = None  # type: ignore[valid-type]
+    vehicle: Literal[tuple(VEHICLES)] | None = Field(  # type: ignore[valid-type]
+        None, description="the parameter set overridden: paper (Table 1, the default) or hummingbird")
 
-    mass: PositiveFloat | None = None
-    arm_length: PositiveFloat | None = None
-    gravity: PositiveFloat | None = None
-    inertia: PositiveFloat | None = None
-    moment_coefficient: PositiveFloat | None = None
-    thrust_coefficient: PositiveFloat | None = None
-    principal_inertias: tuple[PositiveFloat, PositiveFloat, PositiveFloat] | None = None
-    configuration: Literal["plus", "x"] | None = None
+    mass: PositiveFloat | None = Field(None, description="m (kg); null: the vehicle's")
+    arm_length: PositiveFloat | None = Field(None, description="l, centre to rotor (m); null: the vehicle's")
+    gravity: PositiveFloat | None = Field(None, description="g (m/s^2); null: the vehicle's")
+    inertia: PositiveFloat | None = Field(
+        None, description="I = I_xx = I_yy = I_zz (kg m^2); alone: isotropic airframe; null: the vehicle's")
+    moment_coefficient: PositiveFloat | None = Field(
+        None, description="K_m, rotor yaw torque per speed squared (N m s^2); null: the vehicle's")
+    thrust_coefficient: PositiveFloat | None = Field(
+        None, description="K_f, rotor thrust per speed squared (N s^2); null: the vehicle's")
+    principal_inertias: tuple[PositiveFloat, PositiveFloat, PositiveFloat] | None = Field(
+        None, description="(I_xx, I_yy, I_zz) (kg m^2); null: the vehicle's")
+    configuration: Literal["plus", "x"] | None = Field(
+        None, description="plus: rotors on the body axes (the paper's); x: between them; null: the vehicle's")
 
     def apply(self, params: QuadParams) -> QuadParams:
         changes = self.model_dump(exclude_none=True)

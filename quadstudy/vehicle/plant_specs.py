@@ -32,10 +32,11 @@ class RotorpyPlantSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    kind: Literal["rotorpy"]
+    kind: Literal["rotorpy"] = Field(description="selects this plant: rotorpy's Multirotor")
     aero: bool = Field(True, description="rotorpy's frame drag, rotor drag, induced inflow, translational lift")
     motor_lag: bool = Field(True, description="rotor speeds follow their command with a first-order lag")
-    aerodynamics: Aerodynamics = Field(default_factory=Aerodynamics)
+    aerodynamics: Aerodynamics = Field(
+        default_factory=Aerodynamics, description="rotorpy's aerodynamic and motor coefficients (SI units)")
 
 
 PlantSpec = Union[Literal["linear", "nonlinear"], RotorpyPlantSpec]
