@@ -108,8 +108,8 @@ def test_tracking_limit_defaults_off_only_in_the_paper_setting_and_applies_when_
     assert simulate(make_case(**far)).status == "ok"  # linear plant, hover MPC: no limit by default
     assert make_case(controller={"kind": "pid"}).position_limit is None
     assert make_case(controller=TRAJECTORY_MPC).position_limit == 5.0  # its model is not the linear plant
-    lost = simulate(make_case(tracking_limit=7.5, **far))
-    assert lost.status == "lost" and lost.samples == 1 and "> tracking_limit 7.5 m" in lost.message
+    flown_to = simulate(make_case(tracking_limit=7.5, **far))  # starts 8 m away: not lost before it is within
+    assert flown_to.status == "ok" and flown_to.samples == 11
     assert make_case(plant="nonlinear").position_limit == 5.0
     assert make_case(plant="nonlinear", tracking_limit="never").position_limit is None
 
@@ -176,3 +176,27 @@ def test_the_trajectory_mpc_applies_the_bound_the_case_resolved_and_refuses_an_u
     unresolved = MPCSpec(kind="mpc", linearization="trajectory").build()
     with pytest.raises(ValueError, match="input_bound 'hover' is resolved by the case"):
         unresolved.start(model, case.reference, time, StepLog.empty(3), np.zeros(12))
+
+
+def test_a_reference_that_starts_beyond_the_limit_is_flown_to_and_a_runaway_after_it_is_still_lost(make_case):
+    step = simulate(make_case(plant="nonlinear", parameters={"mass": 2.0}, reference={"kind": "step", "value": 6.0},
+                              controller={**TRAJECTORY_MPC, "horizon": 10}))
+    assert step.status == "ok" and step.samples == 101  # 6 m > the 5 m limit at t = 0
+    assert abs(step.outputs[-1, 2] - 6.0) < 0.05
+    runaway = simulate(make_case(tracking_limit=0.5, duration=4.0, reference={"kind": "hover", "position": [1.0, 0, 0]},
+                                 disturbances=[{"kind": "step", "direction": "y", "magnitude": 100.0, "start": 2.0}]))
+    # 1 m > 0.5 m at t = 0, within by t = 0.8 s; from 2 s a push of 100 N the bounded rotors cannot hold
+    assert runaway.status == "lost" and runaway.time[-1] > 2.0 and "> tracking_limit 0.5 m" in runaway.message
+
+
+def test_validate_notes_a_reference_that_starts_beyond_the_tracking_limit():
+    from quadstudy.study.definition import load_study
+
+    def notes(base):
+        study = load_study({"study": "far", "base": base, "matrix": {"controller": [{"kind": "pid"}]}})
+        return [note for note in study.advisories() if "tracking_limit" in note]
+
+    far = notes({"plant": "nonlinear", "reference": {"kind": "step", "value": 6.0}})
+    assert len(far) == 1 and "1 case(s) (first: far-pid)" in far[0] and "from the first sample within it" in far[0]
+    assert notes({"plant": "nonlinear", "reference": {"kind": "step", "value": 4.0}}) == []
+    assert notes({"reference": {"kind": "step", "value": 6.0}}) == []  # the paper's setting: no limit

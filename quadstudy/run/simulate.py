@@ -3,7 +3,8 @@
 At every sample k = 0..K-1 the controller sees the (possibly noisy) state x_k and returns the input
 held over [t_k, t_k+1); the plant applies any impulse at t_k and advances. A state that turns
 non-finite or exceeds the case's divergence limit stops the case with status ``diverged``; a position
-error beyond the case's tracking limit (the state itself still within bounds) stops it as ``lost``.
+error beyond the case's tracking limit (the state itself still within bounds) stops it as ``lost``,
+once the error has been within the limit: a reference that starts farther away is flown to first.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     measured = None if noise is None else np.zeros((samples, N_STATES))
     reached, status, message = samples, "ok", ""
     reference_positions = case.reference.outputs(times)[:, :3]
+    within = not _lost(x0[:3], reference_positions[0], case.position_limit)  # lost only after being within
     bad = _divergence(x0, case.divergence_limit)
     if bad:  # the start is already past the limit: nothing to simulate
         reached, status, message = 0, "diverged", f"diverged at t = 0 s: the initial state has {bad}"
@@ -85,10 +87,11 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
             message = f"diverged at t = {_seconds(times[k + 1])} s: {bad}"
             break
         error = _lost(augmented[:3], reference_positions[k + 1], case.position_limit)
-        if error:
+        if error and within:
             reached, status = k + 1, "lost"
             message = f"lost at t = {_seconds(times[k + 1])} s: {error}"
             break
+        within = within or not error
     controller.finish()
     trajectory = _trajectory(times, states, inputs, forces, measured, log, solve_time, case, reached, status, message)
     if status == "ok" and not _error_is_finite(trajectory):  # an RMSE of inf is no result

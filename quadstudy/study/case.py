@@ -58,8 +58,9 @@ class CaseSettings(BaseModel):
     seed: NonNegativeInt = Field(0, description="seed of the case's random draws (measurement noise)")
     divergence_limit: PositiveFloat = Field(1e4, description="a state entry beyond this magnitude = diverged")
     tracking_limit: Union[PositiveFloat, Literal["auto", "never"]] = Field(
-        "auto", description="a position error |p - p_ref| beyond this (m) = lost; 'auto': "
-        f"{AUTO_TRACKING_LIMIT:g} m, except in the paper's setting (linear plant, the hover MPC or a PID): never")
+        "auto", description="a position error |p - p_ref| beyond this (m), after it was once within it, "
+        f"= lost; 'auto': {AUTO_TRACKING_LIMIT:g} m, except in the paper's setting (linear plant, the hover MPC "
+        "or a PID): never")
     may_diverge: bool = Field(False, description="a diverged or lost case is a finding of the study, not a failure")
 
     @field_validator("plant", mode="before")

@@ -175,8 +175,22 @@ class Study:
     def advisories(self) -> list[str]:
         """What a valid study may not want (printed as notes by ``validate`` and ``run``): the plain
         condensing beyond ``PLAIN_CONDENSING_HORIZON``, references that ask for more than the vehicle
-        has (``CaseSettings.reference_shortfall``), an altitude PID on a reference that moves in x, y."""
-        return self._plain_condensing_notes() + self._shortfall_notes() + self._altitude_pid_notes()
+        has (``CaseSettings.reference_shortfall``), an altitude PID on a reference that moves in x, y, a
+        reference that starts beyond ``tracking_limit``."""
+        return (self._plain_condensing_notes() + self._shortfall_notes() + self._altitude_pid_notes()
+                + self._far_start_notes())
+
+    def _far_start_notes(self) -> list[str]:
+        """Cases whose reference starts farther than tracking_limit from the initial position: the limit
+        holds only once the error is within it (``run.simulate``)."""
+        import numpy as np
+
+        far = [case for case in self.cases if case.position_limit is not None and np.linalg.norm(
+            case.reference.outputs(np.zeros(1))[0, :3] - case.initial_vector()[:3]) > case.position_limit]
+        if not far:
+            return []
+        return [f"{self.source}: {len(far)} case(s) (first: {far[0].id}) have a reference that starts more than "
+                f"tracking_limit from the initial position: the limit applies from the first sample within it"]
 
     def _shortfall_notes(self) -> list[str]:
         """One note per distinct shortfall: how many cases, the first, what the reference asks."""
