@@ -193,10 +193,14 @@ def start_run(study: Path, out: Path, *options: str) -> subprocess.Popen:
                             env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
-def wait_for_logs(folder: Path, count: int, process: subprocess.Popen, seconds: float = 60) -> None:
+def wait_for_logs(folder: Path, count: int, process: subprocess.Popen, seconds: float = 180) -> None:
+    """Until ``count`` logs are written (the run is past its start-up, its workers are up); fails the
+    test if the run ends or ``seconds`` pass first (on a loaded machine start-up takes long), so
+    that a signal is never sent to a run that has not started its cases."""
     deadline = time.monotonic() + seconds
     while len(list(folder.glob("*.mcap"))) < count and time.monotonic() < deadline and process.poll() is None:
         time.sleep(0.01)
+    assert len(list(folder.glob("*.mcap"))) >= count and process.poll() is None, "the run wrote no log in time"
 
 
 def children(pid: int) -> list[int]:

@@ -44,6 +44,8 @@ CONNECT_TIMEOUT = 10.0
 HANDSHAKE_MARGIN = 2.0
 #: How often a worker process checks that the main process is still there (s).
 PARENT_POLL_SECONDS = 0.5
+#: How long an interrupted run waits for a worker to end on SIGTERM before it kills it (s).
+WORKER_GRACE_SECONDS = 5.0
 
 
 class ExecutorError(QuadstudyError):
@@ -134,18 +136,30 @@ def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int,
         stopped = False
     finally:
         if stopped:  # interrupted: what is in flight will not be read, end it now
-            _terminate_workers(pool)
+            _end_workers(pool)
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _terminate_workers(pool: ProcessPoolExecutor) -> None:
-    """Send SIGTERM to the pool's workers (``ProcessPoolExecutor.terminate_workers`` from Python 3.14;
-    before it, through the pool's table of processes)."""
-    if hasattr(pool, "terminate_workers"):
-        pool.terminate_workers()
-        return
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        process.terminate()
+def _end_workers(pool: ProcessPoolExecutor) -> None:
+    """End the pool's workers now (SIGTERM, SIGKILL after ``WORKER_GRACE_SECONDS``) and let its manager
+    thread see them gone, so that ``shutdown(wait=True)`` returns.
+
+    A worker ended while it sends a result (a case log is larger than the pipe's buffer, so sending
+    it takes several writes) leaves the manager thread blocked reading the rest of that message, which
+    never comes: this process holds the pipe's write end too, so the read gets no end-of-file, and
+    the shutdown would wait for the manager thread forever. Closing that write end once the workers
+    are gone ends the read (EOFError: the pool counts as broken, which it is)."""
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    for worker in workers:
+        worker.terminate()
+    for worker in workers:
+        worker.join(WORKER_GRACE_SECONDS)
+        if worker.exitcode is None:
+            worker.kill()
+            worker.join()
+    results = getattr(pool, "_result_queue", None)
+    if results is not None:
+        results._writer.close()
 
 
 def _outcome(future) -> Any:

@@ -22,8 +22,8 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Iterable
-from contextlib import nullcontext
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import closing, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -251,8 +251,10 @@ def _compute_missing(cases, outcomes, out_dir: Path | None, options: RunOptions,
                 on_case(outcome)
         return done
 
-    with LogBatch(out_dir) if out_dir is not None else nullcontext() as batch:
-        for position, result in _results([cases[i] for i in todo], options, client):
+    results = _results([cases[i] for i in todo], options, client)
+    # closing: an interrupt in this loop's body ends the workers here, not when the generator is collected
+    with LogBatch(out_dir) if out_dir is not None else nullcontext() as batch, closing(results):
+        for position, result in results:
             case = cases[todo[position]]
             if isinstance(result, BaseException):  # the executor lost the case: record it as failed
                 result = compute_failure(case, f"{type(result).__name__}: {result}")
@@ -279,7 +281,7 @@ def compute_failure(case: CaseSpec, message: str) -> CaseResult:
     return _result(case, failed_trajectory(message))
 
 
-def _results(cases: list[CaseSpec], options: RunOptions, client) -> Iterable[tuple[int, object]]:
+def _results(cases: list[CaseSpec], options: RunOptions, client) -> Iterator[tuple[int, object]]:
     if client is not None:
         return executors.dask(compute_case, cases, client)
     if options.jobs > 1 and len(cases) > 1:
