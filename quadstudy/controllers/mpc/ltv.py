@@ -38,6 +38,7 @@ from quadstudy.backends.base import SOLVER_ERROR, USABLE, QPStructure
 from quadstudy.controllers.base import ControlAction, Controller
 from quadstudy.controllers.mpc.problem import resolved_input_bound, weights
 from quadstudy.controllers.mpc.soft import SoftQP
+from quadstudy.controllers.mpc.steps import ACTIVE_TOLERANCE
 from quadstudy.controllers.statuses import SOFT, UNCONSTRAINED
 from quadstudy.vehicle.model import (
     ANGLE_INDEX,
@@ -47,8 +48,6 @@ from quadstudy.vehicle.model import (
     torque_matrix,
 )
 
-#: Rows within this (relative to their bound) of a bound count as active (as ``mpc.ACTIVE_TOLERANCE``).
-ACTIVE_TOLERANCE = 1e-7
 #: Largest |theta| (rad) of a linearisation point (``_regular_point``).
 POINT_PITCH_LIMIT = 1.45
 #: Runge-Kutta steps per sample interval of ``affine_stage``.
