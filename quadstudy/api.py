@@ -47,9 +47,17 @@ def load_study(source: str | Path | Mapping[str, Any]) -> Study:
     return load(source if isinstance(source, Mapping) else resolve(source))
 
 
-def run_study(study: Study | str | Path | Mapping[str, Any], out: str | Path | None = None, jobs: int = 1,
-              backend: str | None = None, resume: bool = False, progress: bool = False, *,
-              executor: str = "local", scheduler: str | None = None) -> Results:
+def run_study(
+    study: Study | str | Path | Mapping[str, Any],
+    out: str | Path | None = None,
+    jobs: int = 1,
+    backend: str | None = None,
+    resume: bool = False,
+    progress: bool = False,
+    *,
+    executor: str = "local",
+    scheduler: str | None = None,
+) -> Results:
     """Run every case of ``study`` (a ``Study``, or what ``load_study`` takes); the ``Results``.
 
     out: None keeps the logs in memory and writes nothing; a folder gets what ``quadstudy run --out
@@ -59,7 +67,8 @@ def run_study(study: Study | str | Path | Mapping[str, Any], out: str | Path | N
     scheduler: as ``run --executor dask --scheduler ADDRESS``. Raises ``StudyError`` for a bad
     study, ``BackendError`` for an unknown or missing backend, ``ValueError`` for resume without out."""
     from quadstudy.backends import backend_class
-    from quadstudy.run.runner import RunOptions, run_study as run, with_backend
+    from quadstudy.run.runner import RunOptions, with_backend
+    from quadstudy.run.runner import run_study as run
     from quadstudy.study.definition import Study
 
     if not isinstance(study, Study):
@@ -68,12 +77,23 @@ def run_study(study: Study | str | Path | Mapping[str, Any], out: str | Path | N
         backend_class(backend)  # an unknown or uninstalled backend, before anything runs
     if resume and out is None:
         raise ValueError("resume=True needs out: the folder whose logs it reuses")
-    options = RunOptions(backend=backend, jobs=jobs, executor=executor, scheduler=scheduler, resume=resume,
-                         notes=study.advisories())
+    options = RunOptions(
+        backend=backend,
+        jobs=jobs,
+        executor=executor,
+        scheduler=scheduler,
+        resume=resume,
+        notes=study.advisories(),
+    )
     logs: dict[str, bytes] = {}
     folder = None if out is None else Path(out) / study.name
-    outcomes = run(study, None if out is None else Path(out), options=options,
-                   on_case=_progress(study) if progress else None, on_log=logs.__setitem__ if out is None else None)
+    outcomes = run(
+        study,
+        None if out is None else Path(out),
+        options=options,
+        on_case=_progress(study) if progress else None,
+        on_log=logs.__setitem__ if out is None else None,
+    )
     cases = {case.id: with_backend(case, backend) for case in study.cases}
     return Results(study, cases, outcomes, folder, logs, options.notes)
 
@@ -124,16 +144,23 @@ class Results:
             import difflib
 
             guess = difflib.get_close_matches(case_id, list(self.cases), n=1)
-            raise KeyError(f"{case_id!r} is not a case of study {self.study.name!r}"
-                           + (f"; did you mean {guess[0]!r}?" if guess else ""))
+            raise KeyError(
+                f"{case_id!r} is not a case of study {self.study.name!r}"
+                + (f"; did you mean {guess[0]!r}?" if guess else "")
+            )
         if self.folder is None:
             return _frame_of_log(self.logs[case_id])
         from quadstudy.results.layout import log_path
 
         return read_log(log_path(self.folder, case_id))
 
-    def table(self, pivot: str | tuple[str, str] | None = None, metric: str | None = None, stat: str = "mean",
-              compare: str | None = None) -> pd.DataFrame:
+    def table(
+        self,
+        pivot: str | tuple[str, str] | None = None,
+        metric: str | None = None,
+        stat: str = "mean",
+        compare: str | None = None,
+    ) -> pd.DataFrame:
         """The report's table of this study (``report.study_tables.study_table``): one row per case;
         with ``pivot="ROWS,COLUMNS"`` and ``metric``, ``stat`` (mean, std, min, max, count) of the
         metric over the ok cases of each cell (seeds aggregated); with ``compare="AXIS=A,B"``, the

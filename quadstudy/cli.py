@@ -8,7 +8,7 @@ import functools
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Literal
 
 import typer
 from typer.core import TyperArgument, TyperCommand, TyperGroup
@@ -66,8 +66,12 @@ class _PlainHelpGroup(_FlagHelp, TyperGroup):
     """The top-level command, its ``--help`` a flag."""
 
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, cls=_PlainHelpGroup,
-                  help="Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's tables.")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    cls=_PlainHelpGroup,
+    help="Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's tables.",
+)
 
 
 def _print_version(value: bool) -> None:
@@ -81,10 +85,22 @@ _DEBUG = {"on": False}
 
 
 @app.callback()
-def _options(version: bool = typer.Option(False, "--version", metavar=FLAG, callback=_print_version,
-                                          is_eager=True, help="Print the version and exit."),
-             debug: bool = typer.Option(False, "--debug", metavar=FLAG, help="Show the traceback of an error "
-                                        "instead of its one line (for a bug report).")) -> None:
+def _options(
+    version: bool = typer.Option(
+        False,
+        "--version",
+        metavar=FLAG,
+        callback=_print_version,
+        is_eager=True,
+        help="Print the version and exit.",
+    ),
+    debug: bool = typer.Option(
+        False,
+        "--debug",
+        metavar=FLAG,
+        help="Show the traceback of an error instead of its one line (for a bug report).",
+    ),
+) -> None:
     """Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's tables."""
     _DEBUG["on"] = debug
 
@@ -127,8 +143,10 @@ def _unexpected(error: Exception) -> tuple[list[str], int]:
     if isinstance(error, OSError):
         where = f"{shown(error.filename)}: " if error.filename else ""
         return [f"{where}{error.strerror or error}"], EXIT_BAD_INPUT
-    return [f"internal error: {type(error).__name__}: {error} (a bug in quadstudy: rerun with --debug "
-            "and report the traceback)"], EXIT_INTERNAL
+    return [
+        f"internal error: {type(error).__name__}: {error} (a bug in quadstudy: rerun with --debug "
+        "and report the traceback)"
+    ], EXIT_INTERNAL
 
 
 def _count(number: int, noun: str) -> str:
@@ -136,13 +154,21 @@ def _count(number: int, noun: str) -> str:
 
 
 def _max_file_size():
-    return typer.Option(DEFAULT_MAX_FILE_BYTES, "--max-file-size", min=1,
-                        help="Refuse study files larger than this many bytes (and with more values than a tenth of it).")
+    return typer.Option(
+        DEFAULT_MAX_FILE_BYTES,
+        "--max-file-size",
+        min=1,
+        help="Refuse study files larger than this many bytes (and with more values than a tenth of it).",
+    )
 
 
 def _max_horizon():
-    return typer.Option(machine_max_horizon(), "--max-horizon", min=1,
-                        help="Refuse MPC horizons beyond this (default: what half this machine's memory holds for one case).")
+    return typer.Option(
+        machine_max_horizon(),
+        "--max-horizon",
+        min=1,
+        help="Refuse MPC horizons beyond this (default: what half this machine's memory holds for one case).",
+    )
 
 
 def _load(study_file: str, limits=None, inputs: InputLimits = INPUT_LIMITS):
@@ -152,7 +178,11 @@ def _load(study_file: str, limits=None, inputs: InputLimits = INPUT_LIMITS):
     try:
         return load_study(resolve(study_file), limits or HARD_LIMITS, inputs)
     except StudyLimitError as error:
-        _fail(error.lines if error.hard else [*error.lines, "nothing was run: raise the limit, or run with --yes"])
+        _fail(
+            error.lines
+            if error.hard
+            else [*error.lines, "nothing was run: raise the limit, or run with --yes"]
+        )
     except StudyError as error:
         _fail(error.lines)
 
@@ -160,22 +190,42 @@ def _load(study_file: str, limits=None, inputs: InputLimits = INPUT_LIMITS):
 @command
 def run(
     study_file: str = typer.Argument(..., help=STUDY_HELP, metavar="STUDY"),
-    backend: Optional[str] = typer.Option(None, "--backend", metavar=f"[{'|'.join(REGISTRY)}]",
-                                          help="QP backend for every MPC case (default: each case's own)."),
+    backend: str | None = typer.Option(
+        None,
+        "--backend",
+        metavar=f"[{'|'.join(REGISTRY)}]",
+        help="QP backend for every MPC case (default: each case's own).",
+    ),
     out: Path = typer.Option(Path("results"), "--out", help="Results root; outputs go to OUT/<study>/."),
-    resume: bool = typer.Option(False, "--resume", metavar=FLAG, help="Keep the cases whose logs exist for "
-                                "the same case definition (content hash) and did not fail; run the others."),
+    resume: bool = typer.Option(
+        False,
+        "--resume",
+        metavar=FLAG,
+        help="Keep the cases whose logs exist for "
+        "the same case definition (content hash) and did not fail; run the others.",
+    ),
     jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes (local executor)."),
-    executor: str = typer.Option("local", "--executor", metavar="[local|dask]",
-                                 help="local (this machine, --jobs processes) or dask."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS",
-                                            help="Dask scheduler address (--executor dask), "
-                                            "e.g. tcp://10.0.0.5:8786."),
-    yes: bool = typer.Option(False, "--yes", metavar=FLAG,
-                             help="Run a study beyond --max-cases / --max-steps."),
-    max_cases: int = typer.Option(DEFAULT_MAX_CASES, "--max-cases", min=1, help="Refuse studies with more cases."),
-    max_steps: int = typer.Option(DEFAULT_MAX_STEPS, "--max-steps", min=1,
-                                  help="Refuse studies with more simulated steps (samples summed over cases)."),
+    executor: str = typer.Option(
+        "local", "--executor", metavar="[local|dask]", help="local (this machine, --jobs processes) or dask."
+    ),
+    scheduler: str | None = typer.Option(
+        None,
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Dask scheduler address (--executor dask), e.g. tcp://10.0.0.5:8786.",
+    ),
+    yes: bool = typer.Option(
+        False, "--yes", metavar=FLAG, help="Run a study beyond --max-cases / --max-steps."
+    ),
+    max_cases: int = typer.Option(
+        DEFAULT_MAX_CASES, "--max-cases", min=1, help="Refuse studies with more cases."
+    ),
+    max_steps: int = typer.Option(
+        DEFAULT_MAX_STEPS,
+        "--max-steps",
+        min=1,
+        help="Refuse studies with more simulated steps (samples summed over cases).",
+    ),
     max_file_size: int = _max_file_size(),
     max_horizon: int = _max_horizon(),
 ) -> None:
@@ -194,12 +244,20 @@ def run(
         _fail([f"--executor: unknown executor {executor!r}; one of {', '.join(EXECUTORS)}"])
     if scheduler is not None and executor != "dask":
         _fail(["--scheduler: only with --executor dask"])
-    study = _load(study_file, None if yes else Limits(max_cases, max_steps), InputLimits(max_file_size, max_horizon))
+    study = _load(
+        study_file, None if yes else Limits(max_cases, max_steps), InputLimits(max_file_size, max_horizon)
+    )
     from quadstudy.results.layout import SUMMARY_FILE
     from quadstudy.run.runner import RunOptions, total_fallback_steps
 
-    options = RunOptions(backend=backend, jobs=jobs, executor=executor, scheduler=scheduler, resume=resume,
-                         notes=study.advisories())
+    options = RunOptions(
+        backend=backend,
+        jobs=jobs,
+        executor=executor,
+        scheduler=scheduler,
+        resume=resume,
+        notes=study.advisories(),
+    )
     from quadstudy.run.stop import sigterm_raises
 
     with sigterm_raises():
@@ -210,14 +268,20 @@ def run(
         if outcome.status != "ok":
             note = "" if outcome.expected else " (unexpected)"
             typer.echo(f"{outcome.case_id}: {outcome.status}{note}: {outcome.message}", err=True)
-    counts = {status: sum(o.status == status for o in outcomes) for status in ("ok", "diverged", "lost", "failed")}
+    counts = {
+        status: sum(o.status == status for o in outcomes) for status in ("ok", "diverged", "lost", "failed")
+    }
     unexpected = sum(not o.expected for o in outcomes)
     steps, with_fallback = total_fallback_steps(outcomes)
     reused = sum(o.reused for o in outcomes)
-    typer.echo(f"{_count(len(outcomes), 'case')}: {counts['ok']} ok, {counts['diverged']} diverged, "
-               + (f"{counts['lost']} lost, " if counts["lost"] else "") + f"{counts['failed']} failed"
-               f" ({unexpected} unexpected); {steps} QP fallback steps in {with_fallback} cases"
-               + (f"; {reused} reused" if resume else "") + f" -> {out / study.name / SUMMARY_FILE}")
+    typer.echo(
+        f"{_count(len(outcomes), 'case')}: {counts['ok']} ok, {counts['diverged']} diverged, "
+        + (f"{counts['lost']} lost, " if counts["lost"] else "")
+        + f"{counts['failed']} failed"
+        f" ({unexpected} unexpected); {steps} QP fallback steps in {with_fallback} cases"
+        + (f"; {reused} reused" if resume else "")
+        + f" -> {out / study.name / SUMMARY_FILE}"
+    )
     if unexpected:
         raise typer.Exit(EXIT_CASE_FAILED)
 
@@ -233,7 +297,9 @@ def _run_with_progress(study, out: Path, options):
     # better on studies that mix them.
     samples = {case.id: case.samples for case in study.cases}
     with typer.progressbar(length=study.steps, label=study.name, file=sys.stderr) as bar:
-        return run_study(study, out, on_case=lambda outcome: bar.update(samples[outcome.case_id]), options=options)
+        return run_study(
+            study, out, on_case=lambda outcome: bar.update(samples[outcome.case_id]), options=options
+        )
 
 
 @command
@@ -246,7 +312,9 @@ def validate(
 ) -> None:
     """Check a study file without running it (exit 2 and one line per problem if it is invalid)."""
     study = _load(study_file, inputs=InputLimits(max_file_size, max_horizon))
-    typer.echo(f"{study_file}: ok, study {study.name!r}, {_count(len(study.cases), 'case')}, {_count(study.steps, 'step')}")
+    typer.echo(
+        f"{study_file}: ok, study {study.name!r}, {_count(len(study.cases), 'case')}, {_count(study.steps, 'step')}"
+    )
     for line in study.advisories():
         typer.echo(f"note: {line}", err=True)
     for line in Limits(max_cases, max_steps).problems(study_file, len(study.cases), study.steps):
@@ -270,20 +338,35 @@ Stat = Literal["mean", "std", "min", "max", "count"]
 
 @command
 def report(
-    results: Path = typer.Option(Path("results"), "--results", help="A results root (one folder per study with "
-                                 "summary.csv) or one study folder."),
-    format: ReportFormat = typer.Option("markdown", "--format",
-                               help="html: one self-contained page with the figures (needs matplotlib)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Write to FILE instead of standard output."),
-    pivot: Optional[str] = typer.Option(None, "--pivot", metavar="ROWS,COLUMNS",
-                                        help="Per study: one metric over two axes, e.g. horizon,mass (needs --metric); "
-                                        "cases differing only by seed share a cell."),
-    metric: Optional[str] = typer.Option(None, "--metric", metavar="NAME", help="The metric of --pivot: a summary "
-                                         "column such as rmse_norm, rise_time_s, max_abs_u."),
-    stat: Stat = typer.Option("mean", "--stat",
-                             help="What a --pivot cell shows, over its ok cases."),
-    compare: Optional[str] = typer.Option(None, "--compare", metavar="AXIS=A,B",
-                                          help="Per study: (B - A) / |A| of every metric, e.g. controller=pid,mpc."),
+    results: Path = typer.Option(
+        Path("results"),
+        "--results",
+        help="A results root (one folder per study with summary.csv) or one study folder.",
+    ),
+    format: ReportFormat = typer.Option(
+        "markdown", "--format", help="html: one self-contained page with the figures (needs matplotlib)."
+    ),
+    out: Path | None = typer.Option(None, "--out", help="Write to FILE instead of standard output."),
+    pivot: str | None = typer.Option(
+        None,
+        "--pivot",
+        metavar="ROWS,COLUMNS",
+        help="Per study: one metric over two axes, e.g. horizon,mass (needs --metric); "
+        "cases differing only by seed share a cell.",
+    ),
+    metric: str | None = typer.Option(
+        None,
+        "--metric",
+        metavar="NAME",
+        help="The metric of --pivot: a summary column such as rmse_norm, rise_time_s, max_abs_u.",
+    ),
+    stat: Stat = typer.Option("mean", "--stat", help="What a --pivot cell shows, over its ok cases."),
+    compare: str | None = typer.Option(
+        None,
+        "--compare",
+        metavar="AXIS=A,B",
+        help="Per study: (B - A) / |A| of every metric, e.g. controller=pid,mpc.",
+    ),
 ) -> None:
     """The paper's Tables 1-4 beside ours, disturbance and stability summaries, and every study's own
     table, from run's results (no simulation). With --pivot or --compare: only those tables."""
@@ -292,7 +375,11 @@ def report(
     if format == "html" and (pivot or compare):
         _fail(["--format html: the page holds every table; --pivot and --compare are for the text formats"])
     if format == "html" and out is None and _stdout_is_terminal():
-        _fail(["--format html: the page (megabytes, figures inline) is not for a terminal; give --out report.html"])
+        _fail(
+            [
+                "--format html: the page (megabytes, figures inline) is not for a terminal; give --out report.html"
+            ]
+        )
     if out is not None:
         from quadstudy.results.folder import check_output_file
 
@@ -328,7 +415,10 @@ def _html_page(reports, results: Path) -> str:
         except ValueError as error:  # no case logs: a page of tables only, saying so
             typer.echo(f"note: no figures: {error}", err=True)
             drawn = []
-        figures = [FigureSet.read(plot.folder.name, plot.written, plot.out_dir, plot.stability_rows) for plot in drawn]
+        figures = [
+            FigureSet.read(plot.folder.name, plot.written, plot.out_dir, plot.stability_rows)
+            for plot in drawn
+        ]
     return html_page(reports, figures, str(results))
 
 
@@ -345,16 +435,29 @@ def _plotting():
 
 @command
 def plot(
-    results: Path = typer.Option(Path("results"), "--results", help="A study folder, or a folder of study folders."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Figure folder (OUT/<study>/ for several studies); "
-                                       "default <study folder>/figures."),
+    results: Path = typer.Option(
+        Path("results"), "--results", help="A study folder, or a folder of study folders."
+    ),
+    out: Path | None = typer.Option(
+        None,
+        "--out",
+        help="Figure folder (OUT/<study>/ for several studies); default <study folder>/figures.",
+    ),
     fmt: str = typer.Option("png", "--format", metavar="[png|svg|pdf]", help="The figures' file format."),
-    only: Optional[str] = typer.Option(None, "--only", metavar="GROUPS",
-                                       help="Comma-separated: paper (figs. 2-10), cases (per-case figures), "
-                                       "stability (overview and table); default all."),
-    cases: Optional[str] = typer.Option(None, "--cases", metavar="GLOB",
-                                        help="Read only the cases whose id matches, e.g. 'stability-*-N10'; "
-                                        "every figure is drawn from those."),
+    only: str | None = typer.Option(
+        None,
+        "--only",
+        metavar="GROUPS",
+        help="Comma-separated: paper (figs. 2-10), cases (per-case figures), "
+        "stability (overview and table); default all.",
+    ),
+    cases: str | None = typer.Option(
+        None,
+        "--cases",
+        metavar="GLOB",
+        help="Read only the cases whose id matches, e.g. 'stability-*-N10'; "
+        "every figure is drawn from those.",
+    ),
     jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes drawing the figures."),
 ) -> None:
     """Regenerate the paper's figures, per-case plots and the stability table from the MCAP logs."""
@@ -371,8 +474,10 @@ def plot(
         for line in report.skipped:
             typer.echo(f"{report.folder.name}: skipped {line}", err=True)
         counts = ", ".join(f"{n} {verdict}" for verdict, n in verdict_counts(report.stability_rows).items())
-        typer.echo(f"{report.folder.name}: {len(report.written)} files -> {report.out_dir}"
-                   + (f"; stability of {len(report.stability_rows)} MPC cases: {counts}" if counts else ""))
+        typer.echo(
+            f"{report.folder.name}: {len(report.written)} files -> {report.out_dir}"
+            + (f"; stability of {len(report.stability_rows)} MPC cases: {counts}" if counts else "")
+        )
 
 
 @contextlib.contextmanager
@@ -399,15 +504,26 @@ def _figure_progress():
 
 @command
 def bench(
-    horizons: str = typer.Option("5,10,20,40", "--horizons", metavar="N,N,...", help="Comma-separated horizons N."),
-    backends: Optional[str] = typer.Option(None, "--backends", metavar="NAME,NAME,...", help="Comma-separated backends (default: every "
-                                           "installed one); cvxpy:SOLVER picks cvxpy's solver, e.g. cvxpy:OSQP; "
-                                           "proxsuite-sparse: the MPC's sparse formulation; NAME-trajectory "
-                                           "(e.g. proxsuite-trajectory): the trajectory-linearised MPC."),
+    horizons: str = typer.Option(
+        "5,10,20,40", "--horizons", metavar="N,N,...", help="Comma-separated horizons N."
+    ),
+    backends: str | None = typer.Option(
+        None,
+        "--backends",
+        metavar="NAME,NAME,...",
+        help="Comma-separated backends (default: every "
+        "installed one); cvxpy:SOLVER picks cvxpy's solver, e.g. cvxpy:OSQP; "
+        "proxsuite-sparse: the MPC's sparse formulation; NAME-trajectory "
+        "(e.g. proxsuite-trajectory): the trajectory-linearised MPC.",
+    ),
     steps: int = typer.Option(100, "--steps", min=2, help="Closed-loop steps per run."),
-    mass: float = typer.Option(20.0, "--mass", help="Mass (kg) of model and plant: 20 = Table 1, 2 = paper_match."),
-    json_file: Optional[Path] = typer.Option(None, "--json", help="Also write the rows as JSON to FILE."),
-    repeat: int = typer.Option(1, "--repeat", min=1, help="Runs per row; its times are the medians over them."),
+    mass: float = typer.Option(
+        20.0, "--mass", help="Mass (kg) of model and plant: 20 = Table 1, 2 = paper_match."
+    ),
+    json_file: Path | None = typer.Option(None, "--json", help="Also write the rows as JSON to FILE."),
+    repeat: int = typer.Option(
+        1, "--repeat", min=1, help="Runs per row; its times are the medians over them."
+    ),
     max_horizon: int = _max_horizon(),
 ) -> None:
     """Time one closed-loop MPC step per backend and horizon on the 3-D path, beside the floor u = G x + f (the unconstrained MPC's gain)."""
@@ -423,7 +539,9 @@ def bench(
         _fail([f"--horizons: expected comma-separated integers, got {horizons!r}"])
     if not horizon_list or min(horizon_list) < 1:
         _fail([f"--horizons: expected positive integers, got {horizons!r}"])
-    too_long = [problem for n in horizon_list if (problem := InputLimits(max_horizon=max_horizon).horizon_problem(n))]
+    too_long = [
+        problem for n in horizon_list if (problem := InputLimits(max_horizon=max_horizon).horizon_problem(n))
+    ]
     if too_long:
         _fail([f"--horizons: {problem}" for problem in too_long])
     names = [name.strip() for name in backends.split(",")] if backends else available_backends()
@@ -444,9 +562,16 @@ def bench(
         from quadstudy.results.folder import check_output_file
 
         check_output_file(json_file, "--json")
-    rows = run_bench(names, horizon_list, steps, mass,
-                     on_row=lambda row: typer.echo(f"{row['backend']} N={row['N']}: median {row['median_us']:.1f} us",
-                                                   err=True), repeats=repeat)
+    rows = run_bench(
+        names,
+        horizon_list,
+        steps,
+        mass,
+        on_row=lambda row: typer.echo(
+            f"{row['backend']} N={row['N']}: median {row['median_us']:.1f} us", err=True
+        ),
+        repeats=repeat,
+    )
     sys.stdout.write(format_table(rows))
     if json_file is not None:
         from quadstudy.results.atomic import write_atomic
@@ -456,15 +581,18 @@ def bench(
 
 
 @command
-def init(directory: Path = typer.Argument(..., help="Where to copy the shipped studies (made if needed)."),
-         ) -> None:
+def init(
+    directory: Path = typer.Argument(..., help="Where to copy the shipped studies (made if needed)."),
+) -> None:
     """Copy the shipped studies (the paper's and studies/examples/) into DIRECTORY, to run or edit them."""
     from quadstudy.study.shipped import copy_shipped
 
     written = copy_shipped(directory)
     studies = sorted(path.stem for path in written if path.suffix == ".yaml")
-    typer.echo(f"{_count(len(written), 'file')} -> {directory} (studies: {', '.join(studies)}); "
-               f"run one with: quadstudy run {directory / 'examples' / 'gusts.yaml'}")
+    typer.echo(
+        f"{_count(len(written), 'file')} -> {directory} (studies: {', '.join(studies)}); "
+        f"run one with: quadstudy run {directory / 'examples' / 'gusts.yaml'}"
+    )
 
 
 def main() -> None:

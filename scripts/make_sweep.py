@@ -21,16 +21,23 @@ import yaml
 def random_force(rng: np.random.Generator, duration: float) -> dict:
     kind = str(rng.choice(["pulse", "step", "sine", "impulse"]))
     direction = rng.normal(size=3)
-    force = {"kind": kind, "direction": [round(float(v), 4) for v in direction / np.linalg.norm(direction)],
-             "magnitude": round(float(rng.uniform(0.02, 0.3)), 4), "units": "weight"}
+    force = {
+        "kind": kind,
+        "direction": [round(float(v), 4) for v in direction / np.linalg.norm(direction)],
+        "magnitude": round(float(rng.uniform(0.02, 0.3)), 4),
+        "units": "weight",
+    }
     start = round(float(rng.uniform(0.0, 0.6 * duration)), 2)
     if kind == "pulse":
         force.update(start=start, end=round(start + float(rng.uniform(0.2, 0.3 * duration)), 2))
     elif kind == "step":
         force.update(start=start)
     elif kind == "sine":
-        force.update(start=start, frequency=round(float(rng.uniform(0.1, 2.0)), 3),
-                     phase=round(float(rng.uniform(0, 2 * np.pi)), 3))
+        force.update(
+            start=start,
+            frequency=round(float(rng.uniform(0.1, 2.0)), 3),
+            phase=round(float(rng.uniform(0, 2 * np.pi)), 3),
+        )
     else:
         force.update(time=start, magnitude=round(float(rng.uniform(0.01, 0.1)), 4))  # m g s
     return force
@@ -41,7 +48,7 @@ def sweep(disturbances: int, horizons: list[int], duration: float, seed: int) ->
     return {
         "study": f"sweep_{disturbances * len(horizons)}",
         "description": f"{disturbances} random disturbances x MPC horizons {horizons[0]}..{horizons[-1]} "
-                       f"(scripts/make_sweep.py --seed {seed})",
+        f"(scripts/make_sweep.py --seed {seed})",
         "base": {
             "duration": duration,
             "parameters": {"mass": 2.0},
@@ -52,8 +59,9 @@ def sweep(disturbances: int, horizons: list[int], duration: float, seed: int) ->
             "divergence_limit": 100.0,
         },
         "matrix": {
-            "disturbance": [{"label": f"d{i:04d}", "forces": [random_force(rng, duration)]}
-                            for i in range(disturbances)],
+            "disturbance": [
+                {"label": f"d{i:04d}", "forces": [random_force(rng, duration)]} for i in range(disturbances)
+            ],
             "horizon": horizons,
         },
     }
@@ -67,8 +75,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     first, last = (int(v) for v in args.horizons.split("-"))
-    yaml.safe_dump(sweep(args.disturbances, list(range(first, last + 1)), args.duration, args.seed), sys.stdout,
-                   sort_keys=False, default_flow_style=None, width=120)
+    yaml.safe_dump(
+        sweep(args.disturbances, list(range(first, last + 1)), args.duration, args.seed),
+        sys.stdout,
+        sort_keys=False,
+        default_flow_style=None,
+        width=120,
+    )
 
 
 if __name__ == "__main__":

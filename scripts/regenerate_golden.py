@@ -47,8 +47,14 @@ def write_golden(results_root: Path, golden_dir: Path) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="scripts/regenerate_golden.py", description=__doc__)
-    parser.add_argument("golden_dir", nargs="?", default=REPO / "tests" / "golden", type=Path, metavar="GOLDEN_DIR",
-                        help="where to write the golden files (default: tests/golden of this checkout)")
+    parser.add_argument(
+        "golden_dir",
+        nargs="?",
+        default=REPO / "tests" / "golden",
+        type=Path,
+        metavar="GOLDEN_DIR",
+        help="where to write the golden files (default: tests/golden of this checkout)",
+    )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="quadstudy-golden-") as tmp:
         run_profiles(REPO, Path(tmp))

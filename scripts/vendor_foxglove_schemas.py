@@ -22,21 +22,25 @@ PACKAGE = "@foxglove/schemas@2.1.0"
 NAMES = ("FrameTransform", "PoseInFrame", "SceneUpdate")
 TARGET = Path(__file__).resolve().parents[1] / "quadstudy" / "foxglove" / "schemas"
 
-_DUMP = "const s = require(process.argv[1]); console.log(JSON.stringify(process.argv.slice(2).map(n => s[n])));"
+_DUMP = (
+    "const s = require(process.argv[1]); console.log(JSON.stringify(process.argv.slice(2).map(n => s[n])));"
+)
 
 
 def fetch_schemas(package: str = PACKAGE, names: tuple[str, ...] = NAMES) -> list[dict]:
     """The JSON schemas ``names`` as the npm ``package`` exports them from ``jsonschema.js``."""
     with tempfile.TemporaryDirectory() as folder:
-        tarball = subprocess.run(["npm", "pack", "--silent", package], cwd=folder, check=True,
-                                 capture_output=True, text=True).stdout.split()[-1]
+        tarball = subprocess.run(
+            ["npm", "pack", "--silent", package], cwd=folder, check=True, capture_output=True, text=True
+        ).stdout.split()[-1]
         with tarfile.open(Path(folder) / tarball) as archive:
             archive.extractall(folder, filter="data")
         module = Path(folder) / "package" / "jsonschema.js"
-        text = subprocess.run(["node", "-e", _DUMP, str(module), *names], check=True, capture_output=True,
-                              text=True).stdout
+        text = subprocess.run(
+            ["node", "-e", _DUMP, str(module), *names], check=True, capture_output=True, text=True
+        ).stdout
     schemas = json.loads(text)
-    missing = [name for name, schema in zip(names, schemas) if schema is None]
+    missing = [name for name, schema in zip(names, schemas, strict=False) if schema is None]
     if missing:
         raise SystemExit(f"{package} has no JSON schema {', '.join(missing)}")
     return schemas

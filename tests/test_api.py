@@ -19,14 +19,19 @@ from quadstudy.results.frame import SOLVER_COLUMNS
 STUDY = {
     "study": "api_check",
     "base": {"duration": 4.0, "parameters": {"mass": 2.0}, "reference": {"kind": "figure8", "rate": 1.0}},
-    "matrix": {"controller": [{"kind": "mpc", "label": "mpc"}, {"kind": "pid"}], "horizon": [3, 8],
-               "seed": [0, 1]},
+    "matrix": {
+        "controller": [{"kind": "mpc", "label": "mpc"}, {"kind": "pid"}],
+        "horizon": [3, 8],
+        "seed": [0, 1],
+    },
 }
 
 
 def test_import_is_cheap_and_the_pinned_names_resolve_lazily():
-    code = ("import sys, quadstudy; heavy = {'numpy', 'pandas', 'pydantic', 'scipy', 'quadstudy.api'} & "
-            "set(sys.modules); print(sorted(heavy)); quadstudy.run_study; print('quadstudy.api' in sys.modules)")
+    code = (
+        "import sys, quadstudy; heavy = {'numpy', 'pandas', 'pydantic', 'scipy', 'quadstudy.api'} & "
+        "set(sys.modules); print(sorted(heavy)); quadstudy.run_study; print('quadstudy.api' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split("\n")[:2] == ["[]", "True"]
     for name in ("load_study", "run_study", "simulate", "read_log", "StudyError", "Results"):
@@ -51,7 +56,8 @@ def test_a_bad_dict_raises_study_error_with_the_clis_lines(tmp_path):
     assert error.value.lines == [  # every problem at once, each at its key
         "<dict>: base.duration: duration 3.3 s is not a whole number of sample times of 0.2 s "
         "(duration / sample_time = 16.5)",
-        "<dict>: base.reference.x_amplitud: unknown key; did you mean 'x_amplitude'?"]
+        "<dict>: base.reference.x_amplitud: unknown key; did you mean 'x_amplitude'?",
+    ]
     with pytest.raises(quadstudy.StudyError, match=r"<dict>: controller.horizon: .*greater than 0"):
         quadstudy.simulate({"controller": {"kind": "mpc", "horizon": 0}})
 
@@ -63,12 +69,18 @@ def test_in_memory_results_equal_what_out_writes(tmp_path, monkeypatch):
     written = quadstudy.run_study(quadstudy.load_study(STUDY), out="results")
     on_disk = pd.read_csv(tmp_path / "results" / "api_check" / "summary.csv")
     for summary in (memory.summary, written.summary):
-        pd.testing.assert_frame_equal(summary.drop(columns=list(TIMING_COLUMNS)),
-                                      on_disk.drop(columns=list(TIMING_COLUMNS)))
-    assert list(memory.cases) == list(on_disk.case_id) and memory.cases["api_check-mpc-N3-s0"].controller.horizon == 3
+        pd.testing.assert_frame_equal(
+            summary.drop(columns=list(TIMING_COLUMNS)), on_disk.drop(columns=list(TIMING_COLUMNS))
+        )
+    assert (
+        list(memory.cases) == list(on_disk.case_id)
+        and memory.cases["api_check-mpc-N3-s0"].controller.horizon == 3
+    )
     for case_id in memory.cases:
         in_memory, from_file = memory.trajectory(case_id), written.trajectory(case_id)
-        pd.testing.assert_frame_equal(in_memory.drop(columns="solve_time_us"), from_file.drop(columns="solve_time_us"))
+        pd.testing.assert_frame_equal(
+            in_memory.drop(columns="solve_time_us"), from_file.drop(columns="solve_time_us")
+        )
         assert from_file.attrs == {"case_id": case_id, "status": "ok", "message": ""}
 
 
@@ -76,8 +88,32 @@ def test_the_trajectory_frame_has_every_logged_column(tmp_path):
     results = quadstudy.run_study({**STUDY, "base": {**STUDY["base"], "noise": {"std": 0.01}}}, out=tmp_path)
     frame = results.trajectory("api_check-mpc-N8-s1")
     assert frame.index.name == "time_s" and np.allclose(frame.index, 0.2 * np.arange(21))
-    expected = ["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot", "p", "q", "r",
-                "x_ref", "y_ref", "z_ref", "psi_ref", "F1", "F2", "F3", "F4", *SOLVER_COLUMNS, "fx", "fy", "fz"]
+    expected = [
+        "x",
+        "y",
+        "z",
+        "phi",
+        "theta",
+        "psi",
+        "xdot",
+        "ydot",
+        "zdot",
+        "p",
+        "q",
+        "r",
+        "x_ref",
+        "y_ref",
+        "z_ref",
+        "psi_ref",
+        "F1",
+        "F2",
+        "F3",
+        "F4",
+        *SOLVER_COLUMNS,
+        "fx",
+        "fy",
+        "fz",
+    ]
     assert list(frame.columns) == expected + [f"{name}_meas" for name in expected[:12]]
     assert frame.equals(quadstudy.read_log(tmp_path / "api_check" / "api_check-mpc-N8-s1.mcap"))
     assert np.allclose(frame["x_ref"], 2.0 * np.sin(frame.index))  # figure8: x = a sin(w t), a = 2, w = 1
@@ -87,12 +123,21 @@ def test_the_trajectory_frame_has_every_logged_column(tmp_path):
 
 
 def test_simulate_gives_the_case_that_run_study_gives():
-    case = {"duration": 4.0, "parameters": {"mass": 2.0}, "reference": {"kind": "circle", "centre": [-1, 0, 1]},
-            "controller": {"kind": "mpc", "horizon": 5}}
+    case = {
+        "duration": 4.0,
+        "parameters": {"mass": 2.0},
+        "reference": {"kind": "circle", "centre": [-1, 0, 1]},
+        "controller": {"kind": "mpc", "horizon": 5},
+    }
     frame = quadstudy.simulate(case)
     logged = quadstudy.run_study({"study": "one", "base": case}).trajectory("one")
-    pd.testing.assert_frame_equal(frame.drop(columns="solve_time_us"), logged.drop(columns="solve_time_us"),
-                                  check_index_type=False, rtol=0, atol=1e-12)
+    pd.testing.assert_frame_equal(
+        frame.drop(columns="solve_time_us"),
+        logged.drop(columns="solve_time_us"),
+        check_index_type=False,
+        rtol=0,
+        atol=1e-12,
+    )
     assert frame.attrs["status"] == "ok" and frame.attrs["case_id"] == "case"
 
 

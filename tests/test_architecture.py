@@ -15,11 +15,24 @@ import sys
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "quadstudy"
-RANK = {"cli": 0, "api": 0, "__init__": 0, "__main__": 0,
-        "report": 1, "plots": 1, "run": 1,
-        "study": 2, "results": 2, "analysis": 2,
-        "controllers": 3, "backends": 3, "vehicle": 3, "signals": 3,
-        "errors": 4, "naming": 4}
+RANK = {
+    "cli": 0,
+    "api": 0,
+    "__init__": 0,
+    "__main__": 0,
+    "report": 1,
+    "plots": 1,
+    "run": 1,
+    "study": 2,
+    "results": 2,
+    "analysis": 2,
+    "controllers": 3,
+    "backends": 3,
+    "vehicle": 3,
+    "signals": 3,
+    "errors": 4,
+    "naming": 4,
+}
 
 
 def module_name(path: Path) -> str:
@@ -85,7 +98,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str]:
         stack.append(node)
         for successor in sorted(graph.get(node, ())):
             if state.get(successor) == 1:
-                return stack[stack.index(successor):] + [successor]
+                return stack[stack.index(successor) :] + [successor]
             if successor not in state:
                 cycle = visit(successor)
                 if cycle:

@@ -60,8 +60,9 @@ def test_infeasible_qp_is_not_usable(backend):
     hessian = np.eye(2)
     constraints = np.array([[1.0, 0.0], [1.0, 0.0]])
     structure = QPStructure(hessian, constraints, False)
-    result = make_backend(backend, structure).solve(np.zeros(2), np.array([1.0, -3.0]), np.array([2.0, -2.0]),
-                                                    None, None)
+    result = make_backend(backend, structure).solve(
+        np.zeros(2), np.array([1.0, -3.0]), np.array([2.0, -2.0]), None, None
+    )
     assert result.status in STATUSES and result.status not in USABLE
 
 
@@ -76,20 +77,36 @@ def test_backends_agree_on_the_reference_cases(make_case, study_case):
     settings = {
         "path": dict(reference={"kind": "path3d"}),
         "chirp": dict(reference={"kind": "chirp"}),
-        "disturbance": dict(reference={"kind": "hover", "position": [0, 0, 1]}, initial_state={"z": 1.0},
-                            disturbances=[{"kind": "pulse", "start": 5.0, "end": 6.0, "direction": [0, 1, -1],
-                                           "magnitude": 0.3, "units": "weight"}]),
+        "disturbance": dict(
+            reference={"kind": "hover", "position": [0, 0, 1]},
+            initial_state={"z": 1.0},
+            disturbances=[
+                {
+                    "kind": "pulse",
+                    "start": 5.0,
+                    "end": 6.0,
+                    "direction": [0, 1, -1],
+                    "magnitude": 0.3,
+                    "units": "weight",
+                }
+            ],
+        ),
     }[study_case]
     # No shortcut: every step goes through the backend.
     controller = {"kind": "mpc", "horizon": 8, "shortcut": False}
-    runs = {b: simulate(make_case(parameters={"mass": 2.0}, controller={**controller, "backend": b}, **settings))
-            for b in BACKENDS}
+    runs = {
+        b: simulate(make_case(parameters={"mass": 2.0}, controller={**controller, "backend": b}, **settings))
+        for b in BACKENDS
+    }
     reference = runs["proxsuite"]
     assert np.all(reference.qp_solved)
     for backend, run in runs.items():
-        np.testing.assert_allclose(run.input, reference.input, atol=1e-6 * np.abs(reference.input).max(),
-                                   err_msg=backend)
-        np.testing.assert_allclose(run.state, reference.state, atol=1e-6 * np.abs(reference.state).max() + 1e-12)
+        np.testing.assert_allclose(
+            run.input, reference.input, atol=1e-6 * np.abs(reference.input).max(), err_msg=backend
+        )
+        np.testing.assert_allclose(
+            run.state, reference.state, atol=1e-6 * np.abs(reference.state).max() + 1e-12
+        )
         np.testing.assert_allclose(run.cost, reference.cost, rtol=1e-6, atol=1e-9 * np.nanmax(reference.cost))
 
 
@@ -105,8 +122,9 @@ def test_cvxpy_compiles_once_and_never_in_the_loop(monkeypatch):
     chain = problem._cache.solving_chain
     original_apply, original_construct = chain.apply, problem._construct_chain
     monkeypatch.setattr(chain, "apply", lambda *a, **k: calls.append("apply") or original_apply(*a, **k))
-    monkeypatch.setattr(problem, "_construct_chain",
-                        lambda *a, **k: calls.append("chain") or original_construct(*a, **k))
+    monkeypatch.setattr(
+        problem, "_construct_chain", lambda *a, **k: calls.append("chain") or original_construct(*a, **k)
+    )
     for seed in range(1, 6):
         _, other = random_qp(seed)
         fresh = make_backend("proxsuite", structure).solve(*other)
@@ -147,13 +165,19 @@ def test_polished_answers_are_exact_kkt_points(backend):
 def test_backend_settings_reach_the_case_log(make_case, tmp_path):
     from quadstudy.results.mcaplog import read_case_log, write_case_log
 
-    case = make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"}, duration=2.0,
-                     controller={"kind": "mpc", "solver_settings": {"eps_abs": 1e-10}})
+    case = make_case(
+        parameters={"mass": 2.0},
+        reference={"kind": "path3d"},
+        duration=2.0,
+        controller={"kind": "mpc", "solver_settings": {"eps_abs": 1e-10}},
+    )
     trajectory = simulate(case)
     assert trajectory.solver_settings["backend"] == "proxsuite"
     write_case_log(tmp_path / "case.mcap", trajectory, case.model_dump(mode="json"), {"numpy": "x"})
     logged = read_case_log(tmp_path / "case.mcap").solver_settings
-    assert logged["eps_abs"] == 1e-10 and logged["eps_primal_inf"] == 1e-12 and logged["warm_start"] == "shifted"
+    assert (
+        logged["eps_abs"] == 1e-10 and logged["eps_primal_inf"] == 1e-12 and logged["warm_start"] == "shifted"
+    )
 
 
 def test_proxsuite_takes_a_verified_active_set_guess_without_iterating():
@@ -201,8 +225,14 @@ def perturbed_guesses(exact_duals: np.ndarray, seed: int) -> dict[str, np.ndarra
     missing[rng.choice(active)] = 0.0
     extra[rng.choice(inactive)] = 1.0
     flipped[rng.choice(active)] *= -1.0
-    return {"exact": exact, "missing": missing, "extra": extra, "flipped": flipped,
-            "random": rng.choice([-1.0, 0.0, 1.0], size=len(exact)), "none": np.zeros(len(exact))}
+    return {
+        "exact": exact,
+        "missing": missing,
+        "extra": extra,
+        "flipped": flipped,
+        "random": rng.choice([-1.0, 0.0, 1.0], size=len(exact)),
+        "none": np.zeros(len(exact)),
+    }
 
 
 def test_warm_start_guesses_answer_only_with_the_optimum():
@@ -214,17 +244,27 @@ def test_warm_start_guesses_answer_only_with_the_optimum():
     for seed in range(12):
         structure, vectors, exact = many_active_rows(seed)
         for name, guess in perturbed_guesses(exact.duals, seed).items():
-            answer = ActiveSetPolish(structure).warm_start(*vectors, guess)  # no previous answer to fall back on
+            answer = ActiveSetPolish(structure).warm_start(
+                *vectors, guess
+            )  # no previous answer to fall back on
             if answer is not None:
                 np.testing.assert_allclose(answer[0], exact.z, atol=1e-10, err_msg=f"{seed} {name}")
                 np.testing.assert_allclose(answer[1], exact.duals, atol=1e-8, err_msg=f"{seed} {name}")
             repaired[name] = repaired.get(name, 0) + (answer is not None)
     assert repaired["exact"] == 12
     assert repaired["missing"] + repaired["flipped"] + repaired["none"] >= 12, repaired
-    unrepaired = {name: ActiveSetPolish(structure).warm_start(*vectors, guess, repairs=0) is not None
-                  for name, guess in perturbed_guesses(exact.duals, 11).items()}
-    assert unrepaired == {"exact": True, "missing": False, "extra": False, "flipped": False, "random": False,
-                          "none": False}, "without repairs only the exact guess verifies"
+    unrepaired = {
+        name: ActiveSetPolish(structure).warm_start(*vectors, guess, repairs=0) is not None
+        for name, guess in perturbed_guesses(exact.duals, 11).items()
+    }
+    assert unrepaired == {
+        "exact": True,
+        "missing": False,
+        "extra": False,
+        "flipped": False,
+        "random": False,
+        "none": False,
+    }, "without repairs only the exact guess verifies"
 
 
 def test_proxsuite_with_a_box_ignores_a_warm_start_safely():
@@ -262,8 +302,10 @@ def test_equality_rows_take_a_multiplier_of_either_sign():
     structure = QPStructure(np.eye(2), np.array([[1.0, 1.0]]), False)
     g, bound = np.array([1.0, 1.0]), np.array([0.5])
     polisher = ActiveSetPolish(structure)
-    for answer in (polisher(g, bound, bound, None, None, np.array([0.25, 0.25])),
-                   polisher.warm_start(g, bound, bound, None, None, np.array([1.0]))):
+    for answer in (
+        polisher(g, bound, bound, None, None, np.array([0.25, 0.25])),
+        polisher.warm_start(g, bound, bound, None, None, np.array([1.0])),
+    ):
         np.testing.assert_allclose(answer[0], [0.25, 0.25], atol=1e-12)
         np.testing.assert_allclose(answer[1], [-1.25], atol=1e-12)
 
@@ -289,7 +331,13 @@ def test_backends_agree_step_by_step_where_the_closed_loop_is_unstable(backend, 
     _, model = case_models(case)
     replay = case.controller.model_copy(update={"backend": backend}).build()
     log = StepLog.empty(case.samples)
-    replay.start(model, case.reference, case.sample_time * np.arange(case.samples), log, np.asarray(case.initial_vector()))
+    replay.start(
+        model,
+        case.reference,
+        case.sample_time * np.arange(case.samples),
+        log,
+        np.asarray(case.initial_vector()),
+    )
     inputs = np.array([replay.step(k, x).u for k, x in enumerate(logged.state)])
     solved_here = np.isin(log.status[: len(inputs)], list(USABLE))
     solved_there = np.isin(logged.solver_status, list(USABLE))
@@ -300,6 +348,12 @@ def test_backends_agree_step_by_step_where_the_closed_loop_is_unstable(backend, 
     assert len(disputed) <= 8, disputed
     for k in disputed:
         g, lower, upper = replay.qp_vectors(k, logged.state[k])
-        alone = make_backend("proxsuite", replay.qp.structure, {"guess_active_set": False}).solve(g, lower, upper, None, None)
+        alone = make_backend("proxsuite", replay.qp.structure, {"guess_active_set": False}).solve(
+            g, lower, upper, None, None
+        )
         rows, scale = replay.qp.constraints @ alone.z, np.maximum(1.0, np.abs(upper))
-        assert alone.status == "optimal" and np.all((rows - upper) / scale <= 1e-9) and np.all((lower - rows) / scale <= 1e-9)
+        assert (
+            alone.status == "optimal"
+            and np.all((rows - upper) / scale <= 1e-9)
+            and np.all((lower - rows) / scale <= 1e-9)
+        )

@@ -91,8 +91,9 @@ def assert_logs_complete(folder: Path, case_ids) -> None:
     for case_id in case_ids:
         log = read_case_log(folder / f"{case_id}.mcap")
         samples = to_trajectory(log).samples
-        assert log.case_id == case_id and (samples == CaseSpec.model_validate(log.definition).samples
-                                           or log.status == "diverged")
+        assert log.case_id == case_id and (
+            samples == CaseSpec.model_validate(log.definition).samples or log.status == "diverged"
+        )
 
 
 def test_a_study_with_infeasible_and_diverging_cases_completes_and_counts_them(tmp_path):
@@ -121,8 +122,12 @@ def test_resume_reuses_unchanged_cases_and_reruns_changed_broken_and_failed_ones
     folder = out / "batch"
     assert "8 reused" in run(study, "--out", out, "--resume").output
     # a changed definition under the same id, a truncated log, a log of a failed case: all rerun
-    write(tmp_path, BATCH.replace("label: boxed, backend: cvxpy, input_bound: 2.0",
-                                  "label: boxed, backend: cvxpy, input_bound: 1.5"))
+    write(
+        tmp_path,
+        BATCH.replace(
+            "label: boxed, backend: cvxpy, input_bound: 2.0", "label: boxed, backend: cvxpy, input_bound: 1.5"
+        ),
+    )
     (folder / "batch-lqr-calm.mcap").write_bytes((folder / "batch-lqr-calm.mcap").read_bytes()[:500])
     before = {p.name: p.stat().st_mtime_ns for p in folder.glob("*.mcap")}
     result = run(study, "--out", out, "--resume")
@@ -163,9 +168,17 @@ def test_a_dask_cluster_run_equals_the_local_run(tmp_path):
     distributed = pytest.importorskip("distributed")
     study = write(tmp_path, BATCH)
     run(study, "--out", tmp_path / "local")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
-        result = run(study, "--out", tmp_path / "dask", "--executor", "dask", "--scheduler", cluster.scheduler_address)
+    with distributed.LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tcp",
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
+        result = run(
+            study, "--out", tmp_path / "dask", "--executor", "dask", "--scheduler", cluster.scheduler_address
+        )
     assert result.exit_code == 1, result.output  # the same two unexpected divergences
     assert_same_summary(tmp_path / "local" / "batch", tmp_path / "dask" / "batch")
     assert_logs_complete(tmp_path / "dask" / "batch", summary(tmp_path / "local" / "batch").case_id)
@@ -179,7 +192,10 @@ def test_executor_options_are_checked_before_anything_runs(tmp_path, monkeypatch
         (["--executor", "spark"], "--executor: unknown executor 'spark'; one of local, dask"),
         (["--scheduler", "tcp://127.0.0.1:1"], "--scheduler: only with --executor dask"),
         (["--executor", "dask"], "--executor dask needs --scheduler ADDRESS"),
-        (["--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler: no Dask scheduler answers at"),
+        (
+            ["--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"],
+            "--scheduler: no Dask scheduler answers at",
+        ),
     ]:
         result = run(study, "--out", out, *args)
         assert result.exit_code == 2 and message in result.output, (args, result.output)
@@ -189,9 +205,14 @@ def test_executor_options_are_checked_before_anything_runs(tmp_path, monkeypatch
 def test_limits_refuse_large_studies_unless_told_yes(tmp_path):
     study, out = write(tmp_path, BATCH), tmp_path / "out"
     result = run(study, "--out", out, "--max-cases", "5")
-    assert result.exit_code == 2 and "expands to 8 cases, more than the limit of 5 (--max-cases)" in result.output
+    assert (
+        result.exit_code == 2
+        and "expands to 8 cases, more than the limit of 5 (--max-cases)" in result.output
+    )
     result = run(study, "--out", out, "--max-steps", "50")
-    assert result.exit_code == 2 and "expands to 88 simulated steps, more than the limit of 50" in result.output
+    assert (
+        result.exit_code == 2 and "expands to 88 simulated steps, more than the limit of 50" in result.output
+    )
     assert not out.exists()
     assert run(study, "--out", out, "--max-cases", "5", "--yes").exit_code == 1  # ran: the runaway diverges
     validate = CliRunner().invoke(app, ["validate", str(study), "--max-cases", "5"])
@@ -201,12 +222,27 @@ def test_limits_refuse_large_studies_unless_told_yes(tmp_path):
 def test_a_huge_matrix_is_refused_before_it_is_expanded(tmp_path):
     seeds = list(range(1000))
     started = time.monotonic()
-    result = run(write(tmp_path, f"study: huge\nmatrix:\n  seed: {seeds}\n  horizon: {seeds[1:]}\n"),
-                 "--out", tmp_path / "out")
-    assert result.exit_code == 2 and "expands to up to 999000 cases, more than the limit of 10000" in result.output
-    result = run(write(tmp_path, f"study: hugest\nmatrix:\n  seed: {seeds}\n  horizon: {seeds[1:301]}\n",
-                       "hugest.yaml"), "--out", tmp_path / "out", "--yes")  # even --yes: above the hard limit
-    assert result.exit_code == 2 and "expands to up to 300000 cases, more than the hard limit of 200000" in result.output
+    result = run(
+        write(tmp_path, f"study: huge\nmatrix:\n  seed: {seeds}\n  horizon: {seeds[1:]}\n"),
+        "--out",
+        tmp_path / "out",
+    )
+    assert (
+        result.exit_code == 2
+        and "expands to up to 999000 cases, more than the limit of 10000" in result.output
+    )
+    result = run(
+        write(
+            tmp_path, f"study: hugest\nmatrix:\n  seed: {seeds}\n  horizon: {seeds[1:301]}\n", "hugest.yaml"
+        ),
+        "--out",
+        tmp_path / "out",
+        "--yes",
+    )  # even --yes: above the hard limit
+    assert (
+        result.exit_code == 2
+        and "expands to up to 300000 cases, more than the hard limit of 200000" in result.output
+    )
     assert time.monotonic() - started < 5 and not (tmp_path / "out").exists()
 
 
@@ -277,7 +313,9 @@ def test_single_threaded_blas_reaches_scipys_openblas_loaded_later():
     import sys
 
     env = {key: value for key, value in os.environ.items() if not key.endswith("_NUM_THREADS")}
-    process = subprocess.run([sys.executable, "-c", ONE_THREAD], capture_output=True, text=True, timeout=120, env=env)
+    process = subprocess.run(
+        [sys.executable, "-c", ONE_THREAD], capture_output=True, text=True, timeout=120, env=env
+    )
     assert process.returncode == 0, process.stderr
     pools = eval(process.stdout.strip().splitlines()[-1])
     assert pools and all(threads == 1 for _, threads in pools), pools

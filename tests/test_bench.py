@@ -9,10 +9,22 @@ from typer.testing import CliRunner
 from quadstudy.cli import app
 from quadstudy.run.bench import ROW_KEYS, TIME_KEYS, format_table, run_one, run_repeated
 
-ISSUE_KEYS = {"backend", "N", "median_us", "p90_us", "p99_us", "max_us", "qp_share", "max_dev", "floor_median_us"}
+ISSUE_KEYS = {
+    "backend",
+    "N",
+    "median_us",
+    "p90_us",
+    "p99_us",
+    "max_us",
+    "qp_share",
+    "max_dev",
+    "floor_median_us",
+}
 
 
-@pytest.mark.parametrize(("backend", "mass"), [("proxsuite", 20.0), ("proxsuite", 2.0), ("proxsuite-sparse", 2.0)])
+@pytest.mark.parametrize(
+    ("backend", "mass"), [("proxsuite", 20.0), ("proxsuite", 2.0), ("proxsuite-sparse", 2.0)]
+)
 def test_rows_have_the_issue_keys_and_an_exact_answer(backend, mass):
     row = run_one(backend, 5, steps=30, mass=mass)
     assert ISSUE_KEYS <= set(row) and set(row) == set(ROW_KEYS)
@@ -20,7 +32,9 @@ def test_rows_have_the_issue_keys_and_an_exact_answer(backend, mass):
     assert 0.0 <= row["qp_share"] <= 1.0
     assert row["max_dev"] <= 1e-6  # against the sparse form solved by Clarabel
     assert 0 < row["median_us"] <= row["p90_us"] <= row["p99_us"] <= row["max_us"]
-    assert row["floor_median_us"] > 0 and row["ratio"] == pytest.approx(row["median_us"] / row["floor_median_us"])
+    assert row["floor_median_us"] > 0 and row["ratio"] == pytest.approx(
+        row["median_us"] / row["floor_median_us"]
+    )
     if mass == 2.0:  # the light quadcopter saturates its rotors: the QP runs, its cold solve apart
         assert row["qp_share"] > 0.2 and row["first_solve_us"] > 0
         assert 0 < row["qp_median_us"] <= row["qp_p99_us"] <= row["max_us"]
@@ -34,19 +48,23 @@ def test_rows_have_the_issue_keys_and_an_exact_answer(backend, mass):
 
 def test_cli_bench_writes_json(tmp_path):
     out = tmp_path / "bench.json"
-    result = CliRunner().invoke(app, ["bench", "--horizons", "3,4", "--backends", "proxsuite", "--steps", "10",
-                                      "--json", str(out)])
+    result = CliRunner().invoke(
+        app, ["bench", "--horizons", "3,4", "--backends", "proxsuite", "--steps", "10", "--json", str(out)]
+    )
     assert result.exit_code == 0, result.output
     rows = json.loads(out.read_text())
     assert [(row["backend"], row["N"]) for row in rows] == [("proxsuite", 3), ("proxsuite", 4)]
     assert "| proxsuite | 3 |" in result.stdout
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["--backends", "gurobi"], "unknown backend 'gurobi'"),
-    (["--horizons", "five"], "--horizons"),
-    (["--backends", "daqp-sparse"], "sparse formulation needs proxsuite"),
-])
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--backends", "gurobi"], "unknown backend 'gurobi'"),
+        (["--horizons", "five"], "--horizons"),
+        (["--backends", "daqp-sparse"], "sparse formulation needs proxsuite"),
+    ],
+)
 def test_cli_bench_rejects_bad_options(args, message):
     result = CliRunner().invoke(app, ["bench", *args])
     assert result.exit_code == 2 and message in result.output
@@ -55,7 +73,12 @@ def test_cli_bench_rejects_bad_options(args, message):
 def test_repeated_rows_are_medians_of_the_runs(monkeypatch):
     from quadstudy.run import bench
 
-    runs = iter([dict(run_one("proxsuite", 4, steps=10), median_us=value, p99_us=10 * value) for value in (3.0, 1.0, 2.0)])
+    runs = iter(
+        [
+            dict(run_one("proxsuite", 4, steps=10), median_us=value, p99_us=10 * value)
+            for value in (3.0, 1.0, 2.0)
+        ]
+    )
     monkeypatch.setattr(bench, "run_one", lambda *args: next(runs))
     row = run_repeated("proxsuite", 4, steps=10, repeats=3)
     assert row["repeats"] == 3 and row["median_us"] == 2.0 and row["p99_us"] == 20.0
@@ -69,7 +92,9 @@ def test_trajectory_rows_time_the_trajectory_mpc_on_the_nonlinear_plant():
     case = bench_case("daqp-trajectory", 5, 10, 2.0)
     assert case.controller.linearization == "trajectory" and case.controller.backend == "daqp"
     assert case.plant == "nonlinear" and case.position_limit is None
-    assert bench_case("daqp", 5, 10, 2.0).controller.linearization == "hover"  # no row asks for it unless named
+    assert (
+        bench_case("daqp", 5, 10, 2.0).controller.linearization == "hover"
+    )  # no row asks for it unless named
     row = run_one("proxsuite-trajectory", 5, steps=10, mass=2.0)
     assert row["status"] == "ok" and row["steps"] == 10 and row["max_dev"] is None
     assert row["median_us"] > row["floor_median_us"] > 0
@@ -104,8 +129,8 @@ def test_replay_rebuilds_the_qps_the_run_solved(backend):
     trajectory = simulate(case, controller)
     steps = np.flatnonzero(trajectory.qp_solved)
     assert len(steps) == len(seen) > 5
-    for k, solved in zip(steps, seen):
-        for rebuilt, original in zip(controller.qp_vectors(k, trajectory.state[k]), solved):
+    for k, solved in zip(steps, seen, strict=False):
+        for rebuilt, original in zip(controller.qp_vectors(k, trajectory.state[k]), solved, strict=False):
             np.testing.assert_array_equal(rebuilt, original)
     times = raw_solve_times(backend, controller.qp, case.controller.solver_settings, seen)
     assert times.shape == (len(seen),) and np.all(times > 0)

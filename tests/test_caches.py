@@ -27,11 +27,29 @@ def cases(make_case):
         for horizon in (4, 6):
             for condensing in ("prestabilized", "plain"):
                 for backend in ("proxsuite", "daqp"):
-                    built.append(make_case(
-                        parameters={"mass": mass}, reference={"kind": "path3d"}, duration=4.0,
-                        disturbances=[{"kind": "pulse", "direction": [1, 0, 0], "magnitude": 0.1, "units": "weight",
-                                       "start": 1.0, "end": 2.0}],
-                        controller={"kind": "mpc", "horizon": horizon, "condensing": condensing, "backend": backend}))
+                    built.append(
+                        make_case(
+                            parameters={"mass": mass},
+                            reference={"kind": "path3d"},
+                            duration=4.0,
+                            disturbances=[
+                                {
+                                    "kind": "pulse",
+                                    "direction": [1, 0, 0],
+                                    "magnitude": 0.1,
+                                    "units": "weight",
+                                    "start": 1.0,
+                                    "end": 2.0,
+                                }
+                            ],
+                            controller={
+                                "kind": "mpc",
+                                "horizon": horizon,
+                                "condensing": condensing,
+                                "backend": backend,
+                            },
+                        )
+                    )
     return built
 
 
@@ -45,7 +63,7 @@ def test_cases_share_models_and_qps_and_give_the_same_bits_without_them(cases):
     assert len(HOVER_MODELS) == 2  # one per vehicle (the MPC models the plant's)
     assert len(CONDENSED) == 8  # one per (vehicle, horizon, condensing); both backends share it
     assert any(np.any(trajectory.qp_solved) for trajectory in shared)
-    for own, common in zip(alone, shared):
+    for own, common in zip(alone, shared, strict=False):
         assert own.solver_status == common.solver_status
         for name in LOGGED:
             np.testing.assert_array_equal(getattr(own, name), getattr(common, name), err_msg=name)

@@ -53,13 +53,22 @@ def test_run_writes_logs_and_a_summary_that_the_logs_reproduce(small_study, tmp_
         assert log.versions["quadstudy"] and log.versions["numpy"]
         recomputed = summarize(CaseSpec.model_validate(log.definition), to_trajectory(log))
         for column, value in recomputed.items():
-            if column in TIMING_COLUMNS or column in ("message", "labels", "terminal", "cost", "backend", "horizon"):
+            if column in TIMING_COLUMNS or column in (
+                "message",
+                "labels",
+                "terminal",
+                "cost",
+                "backend",
+                "horizon",
+            ):
                 continue
             logged = row[column]
             if isinstance(value, str):
                 assert logged == value, column
             else:
-                np.testing.assert_allclose(float(logged), float(value), rtol=1e-12, atol=1e-12, err_msg=column)
+                np.testing.assert_allclose(
+                    float(logged), float(value), rtol=1e-12, atol=1e-12, err_msg=column
+                )
         assert len(log.topics["/state"]["z"]) == 21
 
 
@@ -82,18 +91,23 @@ def test_malformed_study_exits_2_with_one_line_and_writes_nothing(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("study: bad\nbase: {controller: {kind: mpc, horizon: 0}}\n")
     out = tmp_path / "out"
-    process = subprocess.run([sys.executable, "-m", "quadstudy", "run", str(bad), "--out", str(out)],
-                             capture_output=True, text=True)
+    process = subprocess.run(
+        [sys.executable, "-m", "quadstudy", "run", str(bad), "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert process.returncode == 2
     assert process.stderr.strip().splitlines() == [
-        f"{bad}: base.controller.horizon: must be greater than 0 (got 0)"]
+        f"{bad}: base.controller.horizon: must be greater than 0 (got 0)"
+    ]
     assert "Traceback" not in process.stderr + process.stdout
     assert not out.exists()
 
 
 def test_failing_and_diverging_cases_are_recorded_and_the_study_goes_on(tmp_path):
     study = tmp_path / "rough.yaml"
-    study.write_text(textwrap.dedent("""
+    study.write_text(
+        textwrap.dedent("""
         study: rough
         base:
           duration: 3.0
@@ -109,7 +123,8 @@ def test_failing_and_diverging_cases_are_recorded_and_the_study_goes_on(tmp_path
           parameters:
             - {label: tiny, inertia: 1.0e-300}
             - {label: normal, mass: 2.0}
-        """))
+        """)
+    )
     # inertia 1e-300 overflows the model (the case raises); a PID with no gain on a pitched, spinning
     # vehicle runs away (diverges); the boxed MPC has no feasible QP (falls back, then runs away too).
     result = run("run", study, "--out", tmp_path)
@@ -133,7 +148,8 @@ def test_validate_checks_without_running(small_study, tmp_path):
 
 def test_validate_notes_the_plain_condensing_at_long_horizons(tmp_path):
     study = tmp_path / "plain.yaml"
-    study.write_text(textwrap.dedent("""
+    study.write_text(
+        textwrap.dedent("""
         study: plain
         base: {duration: 1.0}
         matrix:
@@ -141,11 +157,14 @@ def test_validate_notes_the_plain_condensing_at_long_horizons(tmp_path):
             - {kind: mpc, horizon: 20, condensing: plain}
             - {kind: mpc, horizon: 30, condensing: plain}
             - {kind: mpc, horizon: 40}
-    """))
+    """)
+    )
     result = run("validate", study)
     assert result.exit_code == 0, result.output
     notes = [line for line in result.output.splitlines() if line.startswith("note:")]
-    assert len(notes) == 1 and "1 case(s)" in notes[0] and "N = 30:" in notes[0] and "prestabilized" in notes[0]
+    assert (
+        len(notes) == 1 and "1 case(s)" in notes[0] and "N = 30:" in notes[0] and "prestabilized" in notes[0]
+    )
 
 
 def test_progress_on_a_terminal_counts_simulated_steps(small_study, tmp_path, monkeypatch):

@@ -10,11 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from quadstudy.results.atomic import OutputError
 from mcap.reader import make_reader
 
 from quadstudy.results import mcaplog
+from quadstudy.results.atomic import OutputError
 from quadstudy.results.jsonrows import json_rows
 from quadstudy.results.mcaplog import (
     TOPIC_SCHEMAS,
@@ -62,8 +61,11 @@ def raw_messages(path: Path, scene_topics: bool = False) -> list[tuple[str, obje
     scene's topics (tests/test_scene.py) only when ``scene_topics``."""
     with open(path, "rb") as stream:
         reader = make_reader(stream)
-        return [(c.topic, s, m) for s, c, m in reader.iter_messages(log_time_order=False)
-                if scene_topics or c.topic not in SCENE_TOPICS]
+        return [
+            (c.topic, s, m)
+            for s, c, m in reader.iter_messages(log_time_order=False)
+            if scene_topics or c.topic not in SCENE_TOPICS
+        ]
 
 
 def reject_constant(name: str):
@@ -204,7 +206,9 @@ def test_message_times_order_and_channels(log_path: Path):
         header = reader.get_header()
     assert header.library.startswith("quadstudy/")
     assert {c.message_encoding for c in summary.channels.values()} == {"json"}
-    assert summary.statistics.message_count == 606 + 3 * 101 + 1  # and the scene: 3 topics per sample, paths once
+    assert (
+        summary.statistics.message_count == 606 + 3 * 101 + 1
+    )  # and the scene: 3 topics per sample, paths once
     assert summary.statistics.message_end_time == 20_000_000_000
     assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
     assert len(summary.metadata_indexes) == 2
@@ -230,8 +234,15 @@ def test_empty_failed_case_round_trips(tmp_path: Path):
 
 @pytest.mark.parametrize(
     "field, index",
-    [("state", (5, 2)), ("input", (0, 3)), ("reference", (100, 0)), ("disturbance", (7, 1)),
-     ("measurement", (9, 11)), ("time", (4,)), ("solve_time_us", (3,))],
+    [
+        ("state", (5, 2)),
+        ("input", (0, 3)),
+        ("reference", (100, 0)),
+        ("disturbance", (7, 1)),
+        ("measurement", (9, 11)),
+        ("time", (4,)),
+        ("solve_time_us", (3,)),
+    ],
 )
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_non_finite_data_is_refused_and_leaves_the_old_file(tmp_path, field, index, bad):
@@ -302,9 +313,11 @@ def test_definition_and_versions_are_checked(tmp_path: Path):
 
 def test_row_template_writes_json_that_reads_back_every_float_exactly():
     names = ("a", "b", "c", "d", "e", "f")
-    rows = np.array([[1e-5, 1e300, -0.0, 5e-324, 0.1 + 0.2, 3.0], [-1.5e-300, 2.0**53 + 2, 1 / 3, -7.0, 1e16, 0.0]])
+    rows = np.array(
+        [[1e-5, 1e300, -0.0, 5e-324, 0.1 + 0.2, 3.0], [-1.5e-300, 2.0**53 + 2, 1 / 3, -7.0, 1e16, 0.0]]
+    )
     messages = json_rows(mcaplog._row_template(names), rows)
-    for message, row in zip(messages, rows.tolist()):
+    for message, row in zip(messages, rows.tolist(), strict=False):
         back = json.loads(message, parse_constant=reject_constant)
         assert list(back) == list(names) and list(back.values()) == row
         assert [math.copysign(1.0, v) for v in back.values()] == [math.copysign(1.0, v) for v in row]

@@ -8,7 +8,11 @@ from scipy.signal import cont2discrete
 from quadstudy.vehicle.model import LinearModel, dynamics, jacobians, zoh
 from quadstudy.vehicle.params import VEHICLES, ParameterOverrides, QuadParams
 
-PARAMS = [QuadParams(), QuadParams(mass=2.0), QuadParams(mass=1.3, arm_length=0.31, inertia=0.02, gravity=9.7)]
+PARAMS = [
+    QuadParams(),
+    QuadParams(mass=2.0),
+    QuadParams(mass=1.3, arm_length=0.31, inertia=0.02, gravity=9.7),
+]
 
 
 def spec_matrices(p: QuadParams):
@@ -43,8 +47,9 @@ def test_jacobian_agrees_with_finite_differences_away_from_hover():
     params, rng = QuadParams(mass=2.0), np.random.default_rng(0)
     x, u = rng.normal(0, 0.3, 12), rng.normal(0, 1.0, 4)
     h = 1e-6
-    numeric = np.column_stack([(dynamics(x + h * e, u, params) - dynamics(x - h * e, u, params)) / (2 * h)
-                               for e in np.eye(12)])
+    numeric = np.column_stack(
+        [(dynamics(x + h * e, u, params) - dynamics(x - h * e, u, params)) / (2 * h) for e in np.eye(12)]
+    )
     complex_step = np.column_stack([np.imag(dynamics(x + 1e-20j * e, u, params)) / 1e-20 for e in np.eye(12)])
     np.testing.assert_allclose(complex_step, numeric, rtol=1e-6, atol=1e-7)
 

@@ -37,8 +37,12 @@ def lqr_gain(mass: float, cost: str = "output"):
     [(n, "plain") for n in (1, 2, 3, 5, 10)] + [(n, "prestabilized") for n in (1, 3, 10, 25, 40, 80)],
 )
 def test_unconstrained_mpc_is_lqr(make_case, horizon, condensing):
-    case = make_case(parameters={"mass": 2.0}, reference={"kind": "hover", "position": TARGET},
-                     controller={**UNCONSTRAINED_MPC, "horizon": horizon, "condensing": condensing}, duration=4.0)
+    case = make_case(
+        parameters={"mass": 2.0},
+        reference={"kind": "hover", "position": TARGET},
+        controller={**UNCONSTRAINED_MPC, "horizon": horizon, "condensing": condensing},
+        duration=4.0,
+    )
     trajectory = simulate(case)
     x_ref = np.zeros(12)
     x_ref[:3] = TARGET
@@ -49,8 +53,10 @@ def test_unconstrained_mpc_is_lqr(make_case, horizon, condensing):
 @pytest.mark.parametrize("horizon", [2, 6])
 def test_constrained_mpc_is_lqr_while_no_constraint_is_active(make_case, horizon):
     """A small step keeps every bound inactive: the constrained MPC is then the LQR too (state cost)."""
-    case = make_case(reference={"kind": "hover", "position": [0.1, 0.0, 0.2]},
-                     controller={"kind": "mpc", "horizon": horizon, "cost": "state", "shortcut": False})
+    case = make_case(
+        reference={"kind": "hover", "position": [0.1, 0.0, 0.2]},
+        controller={"kind": "mpc", "horizon": horizon, "cost": "state", "shortcut": False},
+    )
     trajectory = simulate(case)
     assert np.all(trajectory.active_constraints == 0)
     x_ref = np.zeros(12)
@@ -59,12 +65,17 @@ def test_constrained_mpc_is_lqr_while_no_constraint_is_active(make_case, horizon
     np.testing.assert_allclose(trajectory.input, expected, rtol=1e-6, atol=1e-7)
 
 
-@pytest.mark.parametrize(("bounds", "through_qp"), [({}, True), ({"input_bound": None, "angle_bounds": None}, False)])
+@pytest.mark.parametrize(
+    ("bounds", "through_qp"), [({}, True), ({"input_bound": None, "angle_bounds": None}, False)]
+)
 def test_value_function_is_the_cost_of_the_plan(make_case, bounds, through_qp):
     """V*(k) = sum_{i=1}^{N-1} e_i'Q e_i + e_N'P e_N + sum u_i'R u_i, evaluated by brute force, on a
     step through the QP and on a shortcut step (whose V* ``finish`` fills in)."""
-    case = make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"},
-                     controller={"kind": "mpc", "horizon": 6, "velocity_reference": True, **bounds})
+    case = make_case(
+        parameters={"mass": 2.0},
+        reference={"kind": "path3d"},
+        controller={"kind": "mpc", "horizon": 6, "velocity_reference": True, **bounds},
+    )
     _, model = case_models(case)
     controller = case.controller.build()
     times = 0.2 * np.arange(case.samples)
@@ -91,8 +102,12 @@ def test_value_function_is_the_cost_of_the_plan(make_case, bounds, through_qp):
 @pytest.mark.parametrize("backend", available_backends())
 def test_constraints_hold_on_every_logged_step(make_case, backend):
     bound = [0.08, 0.08, np.pi]
-    case = make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"}, duration=10.0,
-                     controller={"kind": "mpc", "horizon": 8, "angle_bounds": bound, "backend": backend})
+    case = make_case(
+        parameters={"mass": 2.0},
+        reference={"kind": "path3d"},
+        duration=10.0,
+        controller={"kind": "mpc", "horizon": 8, "angle_bounds": bound, "backend": backend},
+    )
     trajectory = simulate(case)
     assert trajectory.status == "ok"
     assert np.sum(trajectory.qp_solved) > 10, "the case must exercise the QP"
@@ -105,9 +120,16 @@ def test_constraints_hold_on_every_logged_step(make_case, backend):
 def test_prestabilized_condensing_gives_the_plain_answer(make_case):
     """Pre-stabilising with the LQR gain is an exact change of variables (SPEC accuracy 1e-6). The
     plain QP is solved by cvxpy/Clarabel: ProxQP misjudges its feasibility (see proxsuite_.py)."""
-    runs = [simulate(make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"},
-                               controller={"kind": "mpc", "horizon": 10, "condensing": c, "backend": b}))
-            for c, b in (("plain", "cvxpy"), ("prestabilized", "proxsuite"))]
+    runs = [
+        simulate(
+            make_case(
+                parameters={"mass": 2.0},
+                reference={"kind": "path3d"},
+                controller={"kind": "mpc", "horizon": 10, "condensing": c, "backend": b},
+            )
+        )
+        for c, b in (("plain", "cvxpy"), ("prestabilized", "proxsuite"))
+    ]
     assert np.sum(runs[0].qp_solved) > 20
     np.testing.assert_allclose(runs[1].input, runs[0].input, atol=1e-6 * np.abs(runs[0].input).max())
     np.testing.assert_allclose(runs[1].cost, runs[0].cost, rtol=1e-6)
@@ -116,15 +138,21 @@ def test_prestabilized_condensing_gives_the_plain_answer(make_case):
 def test_shortcut_only_when_the_unconstrained_minimiser_is_feasible(make_case):
     case = make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"}, controller={"kind": "mpc"})
     with_shortcut = simulate(case)
-    without = simulate(case.model_copy(update={"controller": case.controller.model_copy(update={"shortcut": False})}))
+    without = simulate(
+        case.model_copy(update={"controller": case.controller.model_copy(update={"shortcut": False})})
+    )
     assert UNCONSTRAINED in with_shortcut.solver_status and UNCONSTRAINED not in without.solver_status
     np.testing.assert_allclose(with_shortcut.input, without.input, atol=1e-6)
 
 
 def test_infeasible_qp_falls_back_and_the_case_completes(make_case):
     """Already pitched 0.5 rad with a 0.01 rad bound and 0.01 N of authority: no feasible plan."""
-    case = make_case(initial_state={"theta": 0.5}, reference={"kind": "hover"}, duration=2.0,
-                     controller={"kind": "mpc", "angle_bounds": [0.01, 0.01, 0.01], "input_bound": 0.01})
+    case = make_case(
+        initial_state={"theta": 0.5},
+        reference={"kind": "hover"},
+        duration=2.0,
+        controller={"kind": "mpc", "angle_bounds": [0.01, 0.01, 0.01], "input_bound": 0.01},
+    )
     trajectory = simulate(case)
     assert trajectory.status == "ok" and trajectory.samples == case.samples
     assert not set(trajectory.solver_status) & USABLE_STEPS  # ProxQP says infeasible or max_iter
@@ -137,17 +165,23 @@ def test_infeasible_qp_falls_back_and_the_case_completes(make_case):
 def test_fallback_input_by_policy(make_case, policy):
     """shift (and soft, once its soft QP failed) plays the last plan on open loop, then holds its last
     input, and gives hover thrust before any plan; hold repeats the held input; zero is hover."""
-    case = make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"}, controller={"kind": "mpc", "horizon": 4})
+    case = make_case(
+        parameters={"mass": 2.0}, reference={"kind": "path3d"}, controller={"kind": "mpc", "horizon": 4}
+    )
     _, model = case_models(case)
     controller = case.controller.build()
-    controller.start(model, case.reference, 0.2 * np.arange(case.samples), StepLog.empty(case.samples), np.zeros(12))
+    controller.start(
+        model, case.reference, 0.2 * np.arange(case.samples), StepLog.empty(case.samples), np.zeros(12)
+    )
     controller.step(0, np.zeros(12))
     plan, qp, held = controller.last_plan, controller.qp, np.array([1.0, 2.0, 3.0, 4.0])
     assert plan.step == 0
     planned = plan.inputs(qp)
     for k, expected_shift in ((2, planned[2]), (9, planned[3])):
         u = fallback_input(policy, plan, qp, k, held)
-        expected = {"shift": expected_shift, "soft": expected_shift, "hold": held, "zero": np.zeros(4)}[policy]
+        expected = {"shift": expected_shift, "soft": expected_shift, "hold": held, "zero": np.zeros(4)}[
+            policy
+        ]
         np.testing.assert_array_equal(u, expected)
         assert u is not held
     before_any_plan = fallback_input(policy, None, qp, 0, held)
@@ -158,8 +192,12 @@ def test_fallback_input_by_policy(make_case, policy):
 def test_long_horizons_are_exact(make_case, horizon):
     """The pre-stabilised QP stays well conditioned: at N = 40 and 80 every u_0 equals the sparse
     form's (no condensing) solved by Clarabel, on a case where the QP runs on most steps."""
-    case = make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"}, duration=8.0,
-                     controller={"kind": "mpc", "horizon": horizon})
+    case = make_case(
+        parameters={"mass": 2.0},
+        reference={"kind": "path3d"},
+        duration=8.0,
+        controller={"kind": "mpc", "horizon": horizon},
+    )
     trajectory = simulate(case)
     assert trajectory.status == "ok" and np.mean(trajectory.qp_solved) > 0.5
     assert set(trajectory.solver_status) <= {"optimal", "unconstrained"}
@@ -169,13 +207,16 @@ def test_long_horizons_are_exact(make_case, horizon):
 
 def test_warm_start_is_the_plan_shifted(make_case):
     """The backend is started from the previous plan moved one stage (new last stage: v = 0)."""
-    case = make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"}, controller={"kind": "mpc", "horizon": 4})
+    case = make_case(
+        parameters={"mass": 2.0}, reference={"kind": "path3d"}, controller={"kind": "mpc", "horizon": 4}
+    )
     _, model = case_models(case)
     controller = case.controller.build()
     log = StepLog.empty(case.samples)
     controller.start(model, case.reference, 0.2 * np.arange(case.samples), log, np.zeros(12))
     seen = []
     solve = controller.backend.solve
+
     def spy(*args, warm_start=None):
         seen.append(warm_start)
         return solve(*args, warm_start=warm_start)
@@ -195,15 +236,28 @@ def test_warm_start_is_the_plan_shifted(make_case):
         assert warm_duals is not None and warm_duals.shape == plan.multipliers.shape
 
 
-@pytest.mark.parametrize(("horizon", "condensing"), [(10, "prestabilized"), (40, "prestabilized"), (10, "plain")])
+@pytest.mark.parametrize(
+    ("horizon", "condensing"), [(10, "prestabilized"), (40, "prestabilized"), (10, "plain")]
+)
 def test_sparse_formulation_gives_the_condensed_answer(make_case, horizon, condensing):
     """The uncondensed QP (states as variables, ProxQP sparse) has the condensed QP's optimum: same
     u_0 (SPEC accuracy 1e-6), V*, statuses and QP steps, on the m = 2 kg path where bounds are active.
     Its plain-condensing variant (the input bounds are then the condensed QP's box) agrees too."""
+
     def run(formulation, condensing):
-        return simulate(make_case(parameters={"mass": 2.0}, reference={"kind": "path3d"}, duration=8.0,
-                                  controller={"kind": "mpc", "horizon": horizon, "condensing": condensing,
-                                              "formulation": formulation}))
+        return simulate(
+            make_case(
+                parameters={"mass": 2.0},
+                reference={"kind": "path3d"},
+                duration=8.0,
+                controller={
+                    "kind": "mpc",
+                    "horizon": horizon,
+                    "condensing": condensing,
+                    "formulation": formulation,
+                },
+            )
+        )
 
     condensed, sparse = run("condensed", "prestabilized"), run("sparse", condensing)
     assert sparse.status == "ok" and np.sum(sparse.qp_solved) > 10
@@ -216,4 +270,7 @@ def test_sparse_formulation_gives_the_condensed_answer(make_case, horizon, conde
 
 def test_sparse_formulation_needs_proxsuite(make_case):
     with pytest.raises(ValueError, match="sparse"):
-        make_case(reference={"kind": "hover"}, controller={"kind": "mpc", "backend": "daqp", "formulation": "sparse"})
+        make_case(
+            reference={"kind": "hover"},
+            controller={"kind": "mpc", "backend": "daqp", "formulation": "sparse"},
+        )

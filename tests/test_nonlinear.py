@@ -31,8 +31,12 @@ def complex_step(fun, point, step=1e-20):
 def test_closed_form_jacobians_match_complex_steps_away_from_hover(params):
     """Also for rotorpy's Hummingbird: X rotor positions and unequal inertias (gyroscopic coupling)."""
     a, b = jacobians_at(POINT, INPUT, params)
-    np.testing.assert_allclose(a, complex_step(lambda x: dynamics(x, INPUT, params), POINT), rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(b, complex_step(lambda u: dynamics(POINT, u, params), INPUT), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(
+        a, complex_step(lambda x: dynamics(x, INPUT, params), POINT), rtol=1e-13, atol=1e-13
+    )
+    np.testing.assert_allclose(
+        b, complex_step(lambda u: dynamics(POINT, u, params), INPUT), rtol=1e-13, atol=1e-13
+    )
 
 
 @pytest.mark.parametrize("params", [PARAMS, VEHICLES["hummingbird"]], ids=["paper", "hummingbird"])
@@ -42,7 +46,9 @@ def test_batched_rates_are_the_model_at_every_point(params):
     f, a, _ = rates(points, inputs, params)
     for i in range(5):
         np.testing.assert_allclose(f[i], dynamics(points[i], inputs[i], params), rtol=1e-13, atol=1e-13)
-        np.testing.assert_allclose(a[i], jacobians_at(points[i], inputs[i], params)[0], rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(
+            a[i], jacobians_at(points[i], inputs[i], params)[0], rtol=1e-13, atol=1e-13
+        )
 
 
 def test_stage_at_hover_is_the_hover_zoh_model():
@@ -54,7 +60,9 @@ def test_stage_at_hover_is_the_hover_zoh_model():
 
 
 def held_input_flight(x, u, ts=0.2):
-    solution = solve_ivp(lambda _t, w: dynamics(w, u, PARAMS), (0.0, ts), x, method="DOP853", rtol=1e-12, atol=1e-12)
+    solution = solve_ivp(
+        lambda _t, w: dynamics(w, u, PARAMS), (0.0, ts), x, method="DOP853", rtol=1e-12, atol=1e-12
+    )
     return solution.y[:, -1]
 
 
@@ -74,13 +82,16 @@ def test_stage_away_from_hover_predicts_the_held_input_flight_and_its_sensitivit
 
 
 def test_near_hover_the_trajectory_mpc_is_the_hover_mpc(make_case):
-    settings = dict(parameters={"mass": 2.0}, reference={"kind": "hover", "position": [0.01, -0.01, 0.02]},
-                    duration=2.0)
+    settings = dict(
+        parameters={"mass": 2.0}, reference={"kind": "hover", "position": [0.01, -0.01, 0.02]}, duration=2.0
+    )
     hover = simulate(make_case(controller={"kind": "mpc"}, **settings))
     trajectory = simulate(make_case(controller=TRAJECTORY_MPC, **settings))
     assert trajectory.status == "ok"
     scale = np.abs(hover.input).max()
-    np.testing.assert_allclose(trajectory.input[0], hover.input[0], atol=1e-9 * scale)  # no plan yet: at hover
+    np.testing.assert_allclose(
+        trajectory.input[0], hover.input[0], atol=1e-9 * scale
+    )  # no plan yet: at hover
     # Later the points move with the plan: thrust 4 % off hover changes the input map by as much.
     np.testing.assert_allclose(trajectory.input, hover.input, atol=2e-2 * scale)
     assert np.all(np.isfinite(trajectory.cost)) and np.all(trajectory.solve_time_us > 0)
@@ -90,8 +101,17 @@ def test_on_the_nonlinear_plant_the_trajectory_mpc_flies_the_path_the_hover_mpc_
     from quadstudy.study.case import CaseSpec
 
     def case(controller):
-        return CaseSpec.model_validate({"id": "t", "study": "t", "parameters": {"mass": 2.0}, "plant": "nonlinear",
-                                        "reference": {"kind": "path3d"}, "duration": 6.0, "controller": controller})
+        return CaseSpec.model_validate(
+            {
+                "id": "t",
+                "study": "t",
+                "parameters": {"mass": 2.0},
+                "plant": "nonlinear",
+                "reference": {"kind": "path3d"},
+                "duration": 6.0,
+                "controller": controller,
+            }
+        )
 
     hover, trajectory = simulate(case({"kind": "mpc"})), simulate(case(TRAJECTORY_MPC))
     assert hover.status == "lost" and hover.message.startswith("lost at t = ")
@@ -104,7 +124,9 @@ def test_on_the_nonlinear_plant_the_trajectory_mpc_flies_the_path_the_hover_mpc_
 
 
 def test_tracking_limit_defaults_off_only_in_the_paper_setting_and_applies_when_given(make_case):
-    far = dict(reference={"kind": "hover", "position": [8.0, 0.0, 0.0]}, duration=2.0, parameters={"mass": 2.0})
+    far = dict(
+        reference={"kind": "hover", "position": [8.0, 0.0, 0.0]}, duration=2.0, parameters={"mass": 2.0}
+    )
     assert simulate(make_case(**far)).status == "ok"  # linear plant, hover MPC: no limit by default
     assert make_case(controller={"kind": "pid"}).position_limit is None
     assert make_case(controller=TRAJECTORY_MPC).position_limit == 5.0  # its model is not the linear plant
@@ -121,7 +143,9 @@ def test_flatness_recovers_the_attitude_and_thrust_of_a_held_acceleration(angles
     thrust, mass, gravity = 30.0, 2.0, 9.81
     acceleration = thrust * rotation_zyx(*angles)[:, 2] / mass - [0.0, 0.0, gravity]
     need = demand(np.zeros(1), acceleration[None, :], np.array([angles[2]]), mass, gravity)
-    np.testing.assert_allclose([need.thrust[0], need.phi[0], need.theta[0]], [thrust, angles[0], angles[1]], atol=1e-12)
+    np.testing.assert_allclose(
+        [need.thrust[0], need.phi[0], need.theta[0]], [thrust, angles[0], angles[1]], atol=1e-12
+    )
 
 
 def test_the_paper_path_asks_for_more_than_two_g_from_about_18_5_s(make_case):
@@ -138,30 +162,37 @@ def test_the_paper_path_asks_for_more_than_two_g_from_about_18_5_s(make_case):
 
 
 def test_a_reference_falling_faster_than_g_is_short_of_thrust_of_any_size():
-    need = demand(np.array([0.0, 1.0]), np.array([[0.0, 0.0, -5.0], [0.0, 0.0, -12.0]]), np.zeros(2), 2.0, 9.81)
+    need = demand(
+        np.array([0.0, 1.0]), np.array([[0.0, 0.0, -5.0], [0.0, 0.0, -12.0]]), np.zeros(2), 2.0, 9.81
+    )
     short = shortfall(need, 2.0, 9.81, None, None)
     assert short.first_s == 1.0 and short.what.startswith("falls faster than g")
 
 
 def test_summary_and_validate_say_where_the_reference_asks_too_much(make_case, tmp_path):
-    case = make_case(reference={"kind": "path3d"}, duration=19.0, parameters={"mass": 2.0}, controller={"kind": "pid"})
+    case = make_case(
+        reference={"kind": "path3d"}, duration=19.0, parameters={"mass": 2.0}, controller={"kind": "pid"}
+    )
     trajectory = simulate(case)
     row = summarize(case, trajectory)
     assert row["reference_short_from_s"] == pytest.approx(18.525, abs=0.01)
     feasible = tracking_rmse(trajectory.outputs[:93], trajectory.reference[:93])  # t_92 = 18.4 s < 18.53 s
     assert row["rmse_norm_feasible"] == pytest.approx(feasible["rmse_norm"]) != row["rmse_norm"]
-    assert row["reference_short_of"] == "thrust above the rotors' sum" and row["reference_peak_thrust_g"] > 2.0
+    assert (
+        row["reference_short_of"] == "thrust above the rotors' sum" and row["reference_peak_thrust_g"] > 2.0
+    )
     study = tmp_path / "path.yaml"
-    study.write_text(textwrap.dedent("""
+    study.write_text(
+        textwrap.dedent("""
         study: path
         base: {reference: {kind: path3d}}
         matrix: {horizon: [4, 5]}
-    """))
+    """)
+    )
     result = CliRunner().invoke(app, ["validate", str(study)])
     notes = [line for line in result.output.splitlines() if line.startswith("note:")]
     assert result.exit_code == 0 and len(notes) == 1
     assert "2 case(s)" in notes[0] and "from t = 18.53 s" in notes[0] and "2.19 g at t = 19.02 s" in notes[0]
-
 
 
 def test_the_trajectory_mpc_applies_the_bound_the_case_resolved_and_refuses_an_unresolved_hover(make_case):
@@ -179,12 +210,24 @@ def test_the_trajectory_mpc_applies_the_bound_the_case_resolved_and_refuses_an_u
 
 
 def test_a_reference_that_starts_beyond_the_limit_is_flown_to_and_a_runaway_after_it_is_still_lost(make_case):
-    step = simulate(make_case(plant="nonlinear", parameters={"mass": 2.0}, reference={"kind": "step", "value": 6.0},
-                              controller={**TRAJECTORY_MPC, "horizon": 10}))
+    step = simulate(
+        make_case(
+            plant="nonlinear",
+            parameters={"mass": 2.0},
+            reference={"kind": "step", "value": 6.0},
+            controller={**TRAJECTORY_MPC, "horizon": 10},
+        )
+    )
     assert step.status == "ok" and step.samples == 101  # 6 m > the 5 m limit at t = 0
     assert abs(step.outputs[-1, 2] - 6.0) < 0.05
-    runaway = simulate(make_case(tracking_limit=0.5, duration=4.0, reference={"kind": "hover", "position": [1.0, 0, 0]},
-                                 disturbances=[{"kind": "step", "direction": "y", "magnitude": 100.0, "start": 2.0}]))
+    runaway = simulate(
+        make_case(
+            tracking_limit=0.5,
+            duration=4.0,
+            reference={"kind": "hover", "position": [1.0, 0, 0]},
+            disturbances=[{"kind": "step", "direction": "y", "magnitude": 100.0, "start": 2.0}],
+        )
+    )
     # 1 m > 0.5 m at t = 0, within by t = 0.8 s; from 2 s a push of 100 N the bounded rotors cannot hold
     assert runaway.status == "lost" and runaway.time[-1] > 2.0 and "> tracking_limit 0.5 m" in runaway.message
 
@@ -197,6 +240,10 @@ def test_validate_notes_a_reference_that_starts_beyond_the_tracking_limit():
         return [note for note in study.advisories() if "tracking_limit" in note]
 
     far = notes({"plant": "nonlinear", "reference": {"kind": "step", "value": 6.0}})
-    assert len(far) == 1 and "1 case(s) (first: far-pid)" in far[0] and "from the first sample within it" in far[0]
+    assert (
+        len(far) == 1
+        and "1 case(s) (first: far-pid)" in far[0]
+        and "from the first sample within it" in far[0]
+    )
     assert notes({"plant": "nonlinear", "reference": {"kind": "step", "value": 4.0}}) == []
     assert notes({"reference": {"kind": "step", "value": 6.0}}) == []  # the paper's setting: no limit

@@ -63,13 +63,16 @@ def test_a_link_planted_at_the_temporary_name_is_refused_and_its_target_untouche
     assert victim.read_text() == "precious" and not (tmp_path / "out.txt").exists()
 
 
-@pytest.mark.parametrize("fault, expected", [
-    ("out_file", "--out {out}: is a file, not a folder"),
-    ("study_file", "{out}/small: is a file, not a folder"),
-    ("study_link", "{out}/small: is a symbolic link"),
-    ("summary_folder", "{out}/small/summary.csv: is a folder, where the run writes a file"),
-    ("log_folder", "{out}/small/small-pid.mcap: is a folder, where the run writes a file"),
-])
+@pytest.mark.parametrize(
+    "fault, expected",
+    [
+        ("out_file", "--out {out}: is a file, not a folder"),
+        ("study_file", "{out}/small: is a file, not a folder"),
+        ("study_link", "{out}/small: is a symbolic link"),
+        ("summary_folder", "{out}/small/summary.csv: is a folder, where the run writes a file"),
+        ("log_folder", "{out}/small/small-pid.mcap: is a folder, where the run writes a file"),
+    ],
+)
 def test_the_output_side_is_checked_before_the_first_case(tmp_path, fault, expected):
     out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -82,7 +85,9 @@ def test_the_output_side_is_checked_before_the_first_case(tmp_path, fault, expec
     if fault == "study_link":
         (out / "small").symlink_to(elsewhere)
     if fault in ("summary_folder", "log_folder"):
-        (out / "small" / ("summary.csv" if fault == "summary_folder" else "small-pid.mcap")).mkdir(parents=True)
+        (out / "small" / ("summary.csv" if fault == "summary_folder" else "small-pid.mcap")).mkdir(
+            parents=True
+        )
     result = run(write(tmp_path, SMALL), "--out", out)
     assert result.exit_code == 2 and one_line(result).startswith(expected.format(out=out)), result.output
     assert list(elsewhere.iterdir()) == [] and not [p for p in out.rglob("*.mcap") if p.is_file()]
@@ -150,8 +155,10 @@ def test_a_disk_full_mid_run_stops_in_one_line_and_resume_completes_it(tmp_path,
     assert_same_summary(out / "many", tmp_path / "whole" / "many")
 
 
-@pytest.mark.parametrize("where, reason", [("chunk", "unreadable (CRCValidationError"),
-                                           ("summary", "the summary section's CRC does not match")])
+@pytest.mark.parametrize(
+    "where, reason",
+    [("chunk", "unreadable (CRCValidationError"), ("summary", "the summary section's CRC does not match")],
+)
 def test_resume_reruns_a_log_with_a_flipped_byte_and_says_so(tmp_path, where, reason):
     study, out = write(tmp_path, SMALL), tmp_path / "out"
     run(study, "--out", out)
@@ -181,16 +188,28 @@ def test_resume_reruns_a_log_whose_summary_row_disagrees_with_its_data(tmp_path)
     run(study, "--out", out)
     path = out / "small" / "small-pid.mcap"
     log, record = read_case_log(path), dict(read_metadata(path)[RUN_RECORD])
-    record["summary_row"] = record["summary_row"].replace('"status": "ok"', '"status": "ok", "rmse_z": 123.0', 1)
-    write_case_log(path, to_trajectory(log), log.definition, log.versions, extra_metadata={RUN_RECORD: record})
+    record["summary_row"] = record["summary_row"].replace(
+        '"status": "ok"', '"status": "ok", "rmse_z": 123.0', 1
+    )
+    write_case_log(
+        path, to_trajectory(log), log.definition, log.versions, extra_metadata={RUN_RECORD: record}
+    )
     result = run(study, "--out", out, "--resume")
-    assert "small-pid.mcap: not reused, its summary row differs" in result.output and "2 reused" in result.output
+    assert (
+        "small-pid.mcap: not reused, its summary row differs" in result.output and "2 reused" in result.output
+    )
     assert summary(out / "small").set_index("case_id").loc["small-pid", "rmse_z"] != 123.0
 
 
 def start_run(study: Path, out: Path, *options: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "quadstudy", "run", str(study), "--out", str(out), *options],
-                            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "quadstudy", "run", str(study), "--out", str(out), *options],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
 
 
 def wait_for_logs(folder: Path, count: int, process: subprocess.Popen, seconds: float = 180) -> None:
@@ -200,11 +219,15 @@ def wait_for_logs(folder: Path, count: int, process: subprocess.Popen, seconds: 
     deadline = time.monotonic() + seconds
     while len(list(folder.glob("*.mcap"))) < count and time.monotonic() < deadline and process.poll() is None:
         time.sleep(0.01)
-    assert len(list(folder.glob("*.mcap"))) >= count and process.poll() is None, "the run wrote no log in time"
+    assert len(list(folder.glob("*.mcap"))) >= count and process.poll() is None, (
+        "the run wrote no log in time"
+    )
 
 
 def children(pid: int) -> list[int]:
-    found = subprocess.run(["pgrep", "-P", str(pid)], check=False, capture_output=True, text=True).stdout.split()
+    found = subprocess.run(
+        ["pgrep", "-P", str(pid)], check=False, capture_output=True, text=True
+    ).stdout.split()
     return [int(child) for child in found]
 
 
@@ -227,7 +250,10 @@ def _state(pid: int) -> str:
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc for the worker processes")
 @pytest.mark.parametrize("sig, to_group, code", [(signal.SIGINT, True, 130), (signal.SIGTERM, False, 143)])
 def test_an_interrupted_run_says_how_far_it_got_and_its_workers_go(tmp_path, sig, to_group, code):
-    study, out = write(tmp_path, MANY.replace("seed: [0,", "seed: [20, 21, 22, 23, 24, 25, 26, 27, 0,")), tmp_path / "out"
+    study, out = (
+        write(tmp_path, MANY.replace("seed: [0,", "seed: [20, 21, 22, 23, 24, 25, 26, 27, 0,")),
+        tmp_path / "out",
+    )
     process = start_run(study, out, "--jobs", "2")
     wait_for_logs(out / "many", 1, process)
     workers = children(process.pid)
@@ -235,7 +261,9 @@ def test_an_interrupted_run_says_how_far_it_got_and_its_workers_go(tmp_path, sig
     _, stderr = process.communicate(timeout=60)
     lines = [line for line in stderr.splitlines() if line.strip()]
     assert process.returncode == code and len(lines) == 1, stderr
-    assert lines[0].startswith("interrupted: ") and lines[0].endswith(" of 40 cases written; rerun with --resume")
+    assert lines[0].startswith("interrupted: ") and lines[0].endswith(
+        " of 40 cases written; rerun with --resume"
+    )
     written = int(lines[0].split()[1])
     assert len(summary(out / "many")) == written == len(list((out / "many").glob("*.mcap")))
     assert gone_within(workers, 10)
@@ -271,11 +299,19 @@ def test_runs_killed_at_random_moments_leave_only_whole_logs_and_resume_to_the_s
     assert_logs_complete(folder, summary(folder).case_id)
 
 
-@pytest.mark.parametrize("address, expected", [
-    ("silent", "--scheduler: no Dask scheduler answers at 'tcp://127.0.0.1:{port}' within 0.5 s"),
-    ("bogus://127.0.0.1:1", "--scheduler 'bogus://127.0.0.1:1': not a Dask address (unknown address scheme"),
-])
-def test_a_scheduler_that_never_answers_or_a_bad_address_is_one_line(tmp_path, monkeypatch, address, expected):
+@pytest.mark.parametrize(
+    "address, expected",
+    [
+        ("silent", "--scheduler: no Dask scheduler answers at 'tcp://127.0.0.1:{port}' within 0.5 s"),
+        (
+            "bogus://127.0.0.1:1",
+            "--scheduler 'bogus://127.0.0.1:1': not a Dask address (unknown address scheme",
+        ),
+    ],
+)
+def test_a_scheduler_that_never_answers_or_a_bad_address_is_one_line(
+    tmp_path, monkeypatch, address, expected
+):
     pytest.importorskip("distributed")
     import socket
 
@@ -289,6 +325,8 @@ def test_a_scheduler_that_never_answers_or_a_bad_address_is_one_line(tmp_path, m
         port = listener.getsockname()[1]
         if address == "silent":
             address = f"tcp://127.0.0.1:{port}"
-        result = run(write(tmp_path, SMALL), "--out", tmp_path / "out", "--executor", "dask", "--scheduler", address)
+        result = run(
+            write(tmp_path, SMALL), "--out", tmp_path / "out", "--executor", "dask", "--scheduler", address
+        )
     assert result.exit_code == 2 and one_line(result).startswith(expected.format(port=port)), result.output
     assert not (tmp_path / "out").exists()

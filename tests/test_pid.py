@@ -13,7 +13,9 @@ REFERENCES = [{"kind": "step", "value": 1.0}, {"kind": "chirp"}, {"kind": "step"
 @pytest.mark.parametrize("reference", REFERENCES)
 @pytest.mark.parametrize(("mass", "kp", "kd"), [(20.0, 20.0, 20.0), (2.0, 20.0, 20.0), (3.0, 7.0, 2.5)])
 def test_continuous_pid_is_the_zoh_of_the_closed_loop(make_case, reference, mass, kp, kd):
-    case = make_case(parameters={"mass": mass}, reference=reference, controller={"kind": "pid", "kp": kp, "kd": kd})
+    case = make_case(
+        parameters={"mass": mass}, reference=reference, controller={"kind": "pid", "kp": kp, "kd": kd}
+    )
     trajectory = simulate(case)
     numerator, denominator = [4 * kd, 4 * kp], [mass, 4 * kd, 4 * kp]
     num_d, den_d, ts = cont2discrete((numerator, denominator), case.sample_time, method="zoh")
@@ -32,17 +34,30 @@ def test_pid_moves_altitude_only(make_case):
 
 def test_integral_action_removes_a_constant_disturbance(make_case):
     push = [{"kind": "step", "direction": "z", "magnitude": -0.1, "units": "weight"}]
-    runs = [simulate(make_case(parameters={"mass": 2.0}, reference={"kind": "hover", "position": [0, 0, 1]},
-                               initial_state={"z": 1.0}, disturbances=push, duration=40.0,
-                               controller={"kind": "pid", "ki": ki})) for ki in (0.0, 5.0)]
+    runs = [
+        simulate(
+            make_case(
+                parameters={"mass": 2.0},
+                reference={"kind": "hover", "position": [0, 0, 1]},
+                initial_state={"z": 1.0},
+                disturbances=push,
+                duration=40.0,
+                controller={"kind": "pid", "ki": ki},
+            )
+        )
+        for ki in (0.0, 5.0)
+    ]
     assert abs(runs[0].state[-1, 2] - 1.0) > 0.01  # proportional-derivative: a steady offset
     assert abs(runs[1].state[-1, 2] - 1.0) < 1e-3  # with integral action it vanishes
 
 
 @pytest.mark.parametrize("derivative", ["error", "measurement"])
 def test_discrete_pid_recursion(make_case, derivative):
-    case = make_case(parameters={"mass": 2.0}, duration=2.0,
-                     controller={"kind": "pid", "mode": "discrete", "ki": 3.0, "derivative": derivative})
+    case = make_case(
+        parameters={"mass": 2.0},
+        duration=2.0,
+        controller={"kind": "pid", "mode": "discrete", "ki": 3.0, "derivative": derivative},
+    )
     trajectory = simulate(case)
     z, ts = trajectory.state[:, 2], case.sample_time
     error = trajectory.reference[:, 2] - z
@@ -67,8 +82,13 @@ def test_nonlinear_plant_differs_from_the_linear_one_on_large_tilts(make_case):
     """A sanity check that the nonlinear plant is really nonlinear: a 3-D path at m = 2 kg tilts the
     vehicle enough that the two plants part by more than a centimetre (the hover MPC loses the path on
     the nonlinear plant at t = 2.4 s: without a tracking limit the run goes on)."""
-    settings = dict(parameters={"mass": 2.0}, reference={"kind": "path3d"}, duration=6.0, controller={"kind": "mpc"},
-                    tracking_limit="never")
+    settings = dict(
+        parameters={"mass": 2.0},
+        reference={"kind": "path3d"},
+        duration=6.0,
+        controller={"kind": "mpc"},
+        tracking_limit="never",
+    )
     linear, nonlinear = simulate(make_case(**settings)), simulate(make_case(plant="nonlinear", **settings))
     assert nonlinear.status == "ok"
     assert np.max(np.abs(nonlinear.state[:, :3] - linear.state[:, :3])) > 0.01

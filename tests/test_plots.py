@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import replace
 import subprocess
 import sys
+from dataclasses import replace
 from importlib.resources import files
 from pathlib import Path
 
@@ -107,7 +107,7 @@ def test_tracking_lines_are_the_logged_series(results):
     log = read_case_log(path)
     figure = figures.tracking_figure(read_case(path))
     time = log.topics["/state"][TIME_FIELD] / 1e9
-    for ax, name in zip(figure.axes, ("x", "y", "z", "psi")):
+    for ax, name in zip(figure.axes, ("x", "y", "z", "psi"), strict=False):
         actual, reference = line_by_label(ax, "PID"), line_by_label(ax, "reference")
         np.testing.assert_array_equal(actual.get_xdata(), time)
         np.testing.assert_array_equal(actual.get_ydata(), log.topics["/state"][name])
@@ -130,7 +130,9 @@ def test_inputs_and_bound_come_from_the_log_and_the_case_definition(results, cas
     assert sorted(line.get_ydata()[0] for line in bounds) == pytest.approx([-bound, bound])
     drawn = [line for line in ax.get_lines() if line.get_label().startswith("F")]
     named = []
-    for line in drawn:  # a line per group of rotors: the first one's series, the others equal or within the label's d
+    for line in (
+        drawn
+    ):  # a line per group of rotors: the first one's series, the others equal or within the label's d
         names, _, within = line.get_label().partition("\n(within ")
         rotors = names.split(" ≈ " if within else " = ")
         np.testing.assert_array_equal(line.get_ydata(), log.topics["/input"][rotors[0]])
@@ -140,7 +142,9 @@ def test_inputs_and_bound_come_from_the_log_and_the_case_definition(results, cas
         named += rotors
     assert sorted(named) == ["F1", "F2", "F3", "F4"]
     styles = {line.get_drawstyle() for line in drawn}
-    assert styles == ({"default"} if case == "step_response-pid" else {"steps-post"})  # continuous PID vs held
+    assert styles == (
+        {"default"} if case == "step_response-pid" else {"steps-post"}
+    )  # continuous PID vs held
 
 
 def test_vstar_figure_plots_the_logged_cost_and_marks_each_increase(results):
@@ -149,7 +153,9 @@ def test_vstar_figure_plots_the_logged_cost_and_marks_each_increase(results):
     (ax,) = figures.case_vstar_figure(record).axes
     cost = log.topics["/solver"]["cost"]
     np.testing.assert_array_equal(line_by_label(ax, "MPC").get_ydata(), cost)
-    increases = [k + 1 for k in range(len(cost) - 1) if cost[k + 1] > cost[k] + 1e-9 * np.nanmax(np.abs(cost)) + 1e-12]
+    increases = [
+        k + 1 for k in range(len(cost) - 1) if cost[k + 1] > cost[k] + 1e-9 * np.nanmax(np.abs(cost)) + 1e-12
+    ]
     triangles = [line for line in ax.get_lines() if line.get_marker() == "^"][0]
     np.testing.assert_array_equal(triangles.get_ydata(), cost[increases])
     assert ax.get_yscale() == "log"
@@ -173,9 +179,15 @@ def test_a_diverged_case_is_drawn_to_its_last_sample_and_marked(results):
 
 def solid_series(figure) -> list[np.ndarray]:
     """The y data of every plotted series (solid, unmarked, more than one point) of a figure."""
-    return [np.asarray(line.get_ydata(), dtype=float) for ax in figure.axes if ax.get_visible()
-            for line in ax.get_lines()
-            if line.get_linestyle() == "-" and line.get_marker() in ("None", "", None) and len(line.get_ydata()) > 1]
+    return [
+        np.asarray(line.get_ydata(), dtype=float)
+        for ax in figure.axes
+        if ax.get_visible()
+        for line in ax.get_lines()
+        if line.get_linestyle() == "-"
+        and line.get_marker() in ("None", "", None)
+        and len(line.get_ydata()) > 1
+    ]
 
 
 def matches(series: np.ndarray, candidates: list[np.ndarray]) -> int:
@@ -203,8 +215,11 @@ def test_paper_disturbance_figure_draws_the_logged_position_and_force(results):
     for name in ("x", "y", "z"):
         assert matches(topics["/state"][name], drawn) >= 1
     assert np.ptp(topics["/state"]["x"]) > 0.01  # the pushed axis: a series no other line equals by chance
-    forces = [np.asarray(line.get_ydata(), dtype=float) for line in position.axes[3].get_lines()
-              if line.get_drawstyle() == "steps-post"]
+    forces = [
+        np.asarray(line.get_ydata(), dtype=float)
+        for line in position.axes[3].get_lines()
+        if line.get_drawstyle() == "steps-post"
+    ]
     for name in ("fx", "fy", "fz"):
         assert matches(topics["/disturbance"][name], forces) >= 1
     assert np.abs(topics["/disturbance"]["fx"]).max() > 0
@@ -217,13 +232,13 @@ def test_path_and_sweep_figures_draw_the_logged_positions(results):
     topics = read_case_log(results / "stability-dare-N10.mcap").topics
     (ax,) = figures.path3d_figure(record, "path").axes
     flown = line_by_label(ax, "MPC")
-    for actual, name in zip(flown.get_data_3d(), "xyz"):
+    for actual, name in zip(flown.get_data_3d(), "xyz", strict=False):
         np.testing.assert_array_equal(actual, topics["/state"][name])
-    for actual, name in zip(line_by_label(ax, "reference").get_data_3d(), "xyz"):
+    for actual, name in zip(line_by_label(ax, "reference").get_data_3d(), "xyz", strict=False):
         np.testing.assert_array_equal(actual, topics["/reference"][name])
     sweep = [records["stability-dare-N3"], record]
     figure = figures.horizon_sweep_figure(sweep, "sweep", t_max=1.0)
-    for ax, name in zip(figure.axes, "xyz"):
+    for ax, name in zip(figure.axes, "xyz", strict=False):
         for case in sweep:
             logged = read_case_log(results / f"{case.id}.mcap").topics
             time = logged["/state"][TIME_FIELD] / 1e9
@@ -247,9 +262,17 @@ def test_cli_plot_end_to_end_writes_the_figures_the_cases_allow(results, tmp_pat
     assert result.exit_code == 0, result.output
     written = {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()}
     expected = {
-        "fig02_vstar_N10.png", "fig03_vstar_N3_N4.png", "fig04_step_pid_altitude.png", "fig04_step_pid_inputs.png",
-        "fig06_step_mpc_altitude.png", "fig06_step_mpc_inputs.png", "fig08_disturbance_position.png",
-        "fig08_disturbance_inputs.png", "stability_overview.png", "stability.csv", "stability.md",
+        "fig02_vstar_N10.png",
+        "fig03_vstar_N3_N4.png",
+        "fig04_step_pid_altitude.png",
+        "fig04_step_pid_inputs.png",
+        "fig06_step_mpc_altitude.png",
+        "fig06_step_mpc_inputs.png",
+        "fig08_disturbance_position.png",
+        "fig08_disturbance_inputs.png",
+        "stability_overview.png",
+        "stability.csv",
+        "stability.md",
     }
     ids = [p.stem for p in results.glob("*.mcap")]
     expected |= {f"cases/{i}_{kind}.png" for i in ids for kind in ("tracking", "inputs")}
@@ -270,8 +293,11 @@ def test_plot_folder_writes_svg_and_skips_a_failed_case(results, tmp_path):
     report = plot_folder(single, tmp_path / "svg", fmt="svg")
     assert "step_response-mpc: no samples (failed: RuntimeError: boom)" in report.skipped
     assert sorted(str(p.relative_to(report.out_dir)) for p in report.written) == [
-        "cases/step_response-pid_inputs.svg", "cases/step_response-pid_tracking.svg",
-        "fig04_step_pid_altitude.svg", "fig04_step_pid_inputs.svg"]
+        "cases/step_response-pid_inputs.svg",
+        "cases/step_response-pid_tracking.svg",
+        "fig04_step_pid_altitude.svg",
+        "fig04_step_pid_inputs.svg",
+    ]
     assert all(p.read_text().lstrip().startswith("<?xml") for p in report.written)
     assert any("no MPC case with a logged V*" in line for line in report.skipped)
 
@@ -284,8 +310,10 @@ def test_cli_plot_rejects_bad_input(tmp_path):
 
 
 def test_help_does_not_import_matplotlib():
-    code = "import sys; from quadstudy.cli import main; sys.argv = ['quadstudy', '--help']\n" \
-           "try:\n    main()\nexcept SystemExit:\n    pass\nprint('matplotlib' in sys.modules)"
+    code = (
+        "import sys; from quadstudy.cli import main; sys.argv = ['quadstudy', '--help']\n"
+        "try:\n    main()\nexcept SystemExit:\n    pass\nprint('matplotlib' in sys.modules)"
+    )
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert done.stdout.strip().endswith("False")
@@ -299,7 +327,9 @@ def test_foxglove_layout_is_shipped_and_every_path_is_a_logged_field():
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
     assert sorted(leaves(layout["layout"])) == sorted(panels)
-    scene_panels = {panel: config for panel, config in layout["configById"].items() if panel.startswith("3D!")}
+    scene_panels = {
+        panel: config for panel, config in layout["configById"].items() if panel.startswith("3D!")
+    }
     assert list(scene_panels) == ["3D!scene"]
     for config in scene_panels.values():  # follows the body frame, shows both paths and the airframe
         assert (config["followTf"], config["followMode"]) == (BODY, "follow-position")
@@ -317,20 +347,58 @@ def test_foxglove_layout_is_shipped_and_every_path_is_a_logged_field():
 
 def test_cli_plot_draws_only_the_groups_and_cases_asked_for_with_workers(results, tmp_path):
     out = tmp_path / "some"
-    result = CliRunner().invoke(app, ["plot", "--results", str(results), "--out", str(out), "--only", "cases",
-                                      "--cases", "stability-dare-*", "--jobs", "2"])
+    result = CliRunner().invoke(
+        app,
+        [
+            "plot",
+            "--results",
+            str(results),
+            "--out",
+            str(out),
+            "--only",
+            "cases",
+            "--cases",
+            "stability-dare-*",
+            "--jobs",
+            "2",
+        ],
+    )
     assert result.exit_code == 0, result.output
     written = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
-    assert written == [f"cases/stability-dare-N{n}_{kind}.png" for n in (10, 3) for kind in ("inputs", "tracking", "vstar")]
-    paper_only = CliRunner().invoke(app, ["plot", "--results", str(results), "--out", str(tmp_path / "paper"),
-                                          "--only", "paper,stability", "--cases", "step_response-*"])
+    assert written == [
+        f"cases/stability-dare-N{n}_{kind}.png" for n in (10, 3) for kind in ("inputs", "tracking", "vstar")
+    ]
+    paper_only = CliRunner().invoke(
+        app,
+        [
+            "plot",
+            "--results",
+            str(results),
+            "--out",
+            str(tmp_path / "paper"),
+            "--only",
+            "paper,stability",
+            "--cases",
+            "step_response-*",
+        ],
+    )
     assert paper_only.exit_code == 0, paper_only.output
     assert sorted(p.name for p in (tmp_path / "paper").iterdir()) == [
-        "fig04_step_pid_altitude.png", "fig04_step_pid_inputs.png", "fig06_step_mpc_altitude.png",
-        "fig06_step_mpc_inputs.png", "stability.csv", "stability.md", "stability_overview.png"]
-    for bad, message in ((["--only", "tables"], "--only: tables is not one of paper, cases, stability"),
-                         (["--cases", "nothing-*"], "--cases: no case log with samples matches 'nothing-*'")):
-        refused = CliRunner().invoke(app, ["plot", "--results", str(results), "--out", str(tmp_path / "x"), *bad])
+        "fig04_step_pid_altitude.png",
+        "fig04_step_pid_inputs.png",
+        "fig06_step_mpc_altitude.png",
+        "fig06_step_mpc_inputs.png",
+        "stability.csv",
+        "stability.md",
+        "stability_overview.png",
+    ]
+    for bad, message in (
+        (["--only", "tables"], "--only: tables is not one of paper, cases, stability"),
+        (["--cases", "nothing-*"], "--cases: no case log with samples matches 'nothing-*'"),
+    ):
+        refused = CliRunner().invoke(
+            app, ["plot", "--results", str(results), "--out", str(tmp_path / "x"), *bad]
+        )
         assert refused.exit_code == 2 and message in refused.output, refused.output
 
 
@@ -345,8 +413,10 @@ def test_step_metrics_are_marked_on_the_step_curve(results):
     (rise,) = [p for label, p in spans.items() if label.startswith("rise 10-90 %")]
     np.testing.assert_allclose([rise.get_x(), rise.get_x() + rise.get_width()], [low, high])
     (band,) = [p for label, p in spans.items() if label.startswith("±2 % band")]
-    np.testing.assert_allclose([band.get_y(), band.get_y() + band.get_height()],
-                               [z[-1] - 0.02 * abs(z[-1]), z[-1] + 0.02 * abs(z[-1])])
+    np.testing.assert_allclose(
+        [band.get_y(), band.get_y() + band.get_height()],
+        [z[-1] - 0.02 * abs(z[-1]), z[-1] + 0.02 * abs(z[-1])],
+    )
     peak = line_by_label(ax, "peak")
     assert (peak.get_xdata()[0], peak.get_ydata()[0]) == (info.peak_time_s, z.max())
     np.testing.assert_array_equal(line_by_label(ax, "MPC").get_ydata(), z)
@@ -355,7 +425,11 @@ def test_step_metrics_are_marked_on_the_step_curve(results):
 def test_disturbance_windows_are_shaded_on_every_per_case_figure(results):
     record = read_case(results / "disturbance-d1.mcap")
     acting = np.any(record.trajectory.disturbance != 0.0, axis=1)
-    for figure in (figures.tracking_figure(record), figures.inputs_figure([record]), figures.case_vstar_figure(record)):
+    for figure in (
+        figures.tracking_figure(record),
+        figures.inputs_figure([record]),
+        figures.case_vstar_figure(record),
+    ):
         for ax in figure.axes:
             shaded = [p for p in ax.patches if p.get_facecolor()[:3] == pytest.approx((0.6, 0.6, 0.6))]
             assert len(shaded) == acting.sum()
@@ -365,12 +439,27 @@ def test_disturbance_windows_are_shaded_on_every_per_case_figure(results):
 def test_xy_view_draws_the_logged_plane_path_and_only_for_moving_references(results):
     hover = read_case(results / "stability-dare-N10.mcap")
     assert not figures.moves_in_plane(hover)
-    moving = replace(hover, trajectory=replace(hover.trajectory, reference=hover.trajectory.reference + np.column_stack(
-        [hover.trajectory.time, np.sin(hover.trajectory.time), 0 * hover.trajectory.time, 0 * hover.trajectory.time])))
+    moving = replace(
+        hover,
+        trajectory=replace(
+            hover.trajectory,
+            reference=hover.trajectory.reference
+            + np.column_stack(
+                [
+                    hover.trajectory.time,
+                    np.sin(hover.trajectory.time),
+                    0 * hover.trajectory.time,
+                    0 * hover.trajectory.time,
+                ]
+            ),
+        ),
+    )
     assert figures.moves_in_plane(moving)
     (ax,) = figures.xy_figure(moving).axes
     np.testing.assert_array_equal(line_by_label(ax, "MPC").get_xydata(), moving.trajectory.outputs[:, :2])
-    np.testing.assert_array_equal(line_by_label(ax, "reference").get_xydata(), moving.trajectory.reference[:, :2])
+    np.testing.assert_array_equal(
+        line_by_label(ax, "reference").get_xydata(), moving.trajectory.reference[:, :2]
+    )
 
 
 def test_horizon_sweep_rmse_panel_is_the_rmse_of_each_case(results):
@@ -380,10 +469,20 @@ def test_horizon_sweep_rmse_panel_is_the_rmse_of_each_case(results):
     summary = figure.axes[3]
     for i, name in enumerate("xyz"):
         line = line_by_label(summary, f"RMSE {name}")
-        expected = [metrics.rmse(r.trajectory.outputs[r.trajectory.time <= 1.0 + 1e-9, i],
-                                 r.trajectory.reference[r.trajectory.time <= 1.0 + 1e-9, i]) for r in sweep]
+        expected = [
+            metrics.rmse(
+                r.trajectory.outputs[r.trajectory.time <= 1.0 + 1e-9, i],
+                r.trajectory.reference[r.trajectory.time <= 1.0 + 1e-9, i],
+            )
+            for r in sweep
+        ]
         np.testing.assert_array_equal(line.get_xdata(), [3, 10])
         np.testing.assert_allclose(line.get_ydata(), expected)
-    styles = [(line_by_label(figure.axes[0], f"N = {n}").get_color(), line_by_label(figure.axes[0], f"N = {n}").get_linestyle())
-              for n in (3, 10)]
+    styles = [
+        (
+            line_by_label(figure.axes[0], f"N = {n}").get_color(),
+            line_by_label(figure.axes[0], f"N = {n}").get_linestyle(),
+        )
+        for n in (3, 10)
+    ]
     assert styles[0][0] != styles[1][0] and styles[0][1] != styles[1][1]

@@ -8,7 +8,10 @@ from quadstudy.analysis.summary import summarize
 from quadstudy.run.simulate import simulate
 from quadstudy.study.definition import StudyError, load_study
 
-WAYPOINTS = {"kind": "waypoints", "points": [[0, 0, 0, 1, 0], [5, 3, 0, 1, 0], [10, 3, 3, 2, 0], [15, 0, 3, 1, 0]]}
+WAYPOINTS = {
+    "kind": "waypoints",
+    "points": [[0, 0, 0, 1, 0], [5, 3, 0, 1, 0], [10, 3, 3, 2, 0], [15, 0, 3, 1, 0]],
+}
 
 
 def position_pid(**settings):
@@ -50,21 +53,30 @@ def test_it_flies_a_figure_eight(make_case, mode):
     assert trajectory.status == "ok" and np.all(np.isfinite(trajectory.input))
     assert np.max(np.abs(trajectory.input)) <= 20.0 * 9.81 / 4 * (1 + 1e-12)
     later = trajectory.time >= 4.0
-    assert np.max(np.linalg.norm(trajectory.outputs[later, :3] - trajectory.reference[later, :3], axis=1)) < 0.4
+    assert (
+        np.max(np.linalg.norm(trajectory.outputs[later, :3] - trajectory.reference[later, :3], axis=1)) < 0.4
+    )
 
 
 def test_its_z_loop_is_the_papers_altitude_pid(make_case):
     """On a z step nothing tilts and nothing saturates (m = 20 kg): the cascade adds nothing to the
     altitude PID (derivative on the measurement: the position PID takes no kick)."""
-    runs = [simulate(make_case(reference={"kind": "step"}, controller={"kind": "pid", "derivative": "measurement",
-                                                                         **loops}))
-            for loops in ({}, {"loops": "position"})]
+    runs = [
+        simulate(
+            make_case(
+                reference={"kind": "step"}, controller={"kind": "pid", "derivative": "measurement", **loops}
+            )
+        )
+        for loops in ({}, {"loops": "position"})
+    ]
     np.testing.assert_allclose(runs[1].state, runs[0].state, atol=1e-8)
     assert not np.any(runs[1].active_constraints)
 
 
 def test_the_input_bound_is_resolved_and_only_for_position_loops(make_case):
-    assert make_case(controller=position_pid()).controller.input_bound == 20.0 * 9.81 / 4  # hover, resolved in N
+    assert (
+        make_case(controller=position_pid()).controller.input_bound == 20.0 * 9.81 / 4
+    )  # hover, resolved in N
     assert make_case(controller={"kind": "pid"}).controller.input_bound is None
     with pytest.raises(ValueError, match="input_bound clips the position PID"):
         make_case(controller={"kind": "pid", "input_bound": 3.0})
@@ -72,8 +84,17 @@ def test_the_input_bound_is_resolved_and_only_for_position_loops(make_case):
 
 def test_a_wider_bound_saturates_less(make_case):
     settings = dict(reference={"kind": "path3d"}, parameters={"mass": 2.0}, plant="nonlinear")
-    counts = [int(np.sum(simulate(make_case(**settings, controller=position_pid(mode="discrete", input_bound=bound)))
-                         .active_constraints > 0)) for bound in (4.905, 12.0)]
+    counts = [
+        int(
+            np.sum(
+                simulate(
+                    make_case(**settings, controller=position_pid(mode="discrete", input_bound=bound))
+                ).active_constraints
+                > 0
+            )
+        )
+        for bound in (4.905, 12.0)
+    ]
     assert counts[0] > counts[1]
 
 
@@ -84,8 +105,13 @@ def write(tmp_path, text):
 
 
 def test_altitude_pid_on_a_moving_reference_is_an_advisory(tmp_path):
-    study = load_study(write(tmp_path, "study: s\nbase: {reference: {kind: path3d}}\nmatrix:\n"
-                                       "  controller: [{kind: pid}, {kind: pid, loops: position}]\n"))
+    study = load_study(
+        write(
+            tmp_path,
+            "study: s\nbase: {reference: {kind: path3d}}\nmatrix:\n"
+            "  controller: [{kind: pid}, {kind: pid, loops: position}]\n",
+        )
+    )
     notes = [note for note in study.advisories() if "loops 'altitude'" in note]
     assert len(notes) == 1 and "1 case(s) (first: s-pid)" in notes[0] and "loops 'position'" in notes[0]
     assert load_study(write(tmp_path, "study: s\nbase: {controller: {kind: pid}}\n")).advisories() == []
@@ -93,9 +119,13 @@ def test_altitude_pid_on_a_moving_reference_is_an_advisory(tmp_path):
 
 def test_rotorpy_refuses_a_continuous_pid_and_forces(tmp_path):
     pytest.importorskip("rotorpy", reason="rotorpy is the optional extra `rotorpy`")
-    text = ("study: s\nbase:\n  plant: rotorpy\n  controller: {kind: pid, loops: position}\n"
-            "  disturbances: [{kind: pulse, start: 1.0, end: 2.0, direction: x, magnitude: 0.1, units: weight}]\n")
+    text = (
+        "study: s\nbase:\n  plant: rotorpy\n  controller: {kind: pid, loops: position}\n"
+        "  disturbances: [{kind: pulse, start: 1.0, end: 2.0, direction: x, magnitude: 0.1, units: weight}]\n"
+    )
     with pytest.raises(StudyError) as caught:
         load_study(write(tmp_path, text))
     assert [line.split(": ", 3)[-1][:40] for line in caught.value.lines] == [
-        "holds each input over the sample interva", "has no external-force input: leave out d"]
+        "holds each input over the sample interva",
+        "has no external-force input: leave out d",
+    ]

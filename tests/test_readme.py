@@ -50,13 +50,17 @@ def test_the_readme_is_a_short_front_page():
     assert len(README.encode()) <= MAX_README_BYTES
 
 
-@pytest.mark.parametrize("page", [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))],
-                         ids=lambda path: path.name)
+@pytest.mark.parametrize(
+    "page", [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))], ids=lambda path: path.name
+)
 def test_relative_links_lead_to_files(page):
     text = page.read_text(encoding="utf-8")
     targets = [target.split("#")[0] for target in re.findall(r"\]\(([^)\s]+)\)", text)]
-    missing = [target for target in targets
-               if target and not re.match(r"[a-z]+:", target) and not (page.parent / target).exists()]
+    missing = [
+        target
+        for target in targets
+        if target and not re.match(r"[a-z]+:", target) and not (page.parent / target).exists()
+    ]
     assert not missing, f"{page.name} links to missing files: {missing}"
 
 
@@ -79,7 +83,9 @@ def test_the_guide_names_every_key_and_kind_of_the_schema():
                 walk(value)
 
     walk(json_schema())
-    missing = sorted(name for name in keys | kinds if not re.search(rf"(?<![\w-]){re.escape(name)}(?![\w-])", guide))
+    missing = sorted(
+        name for name in keys | kinds if not re.search(rf"(?<![\w-]){re.escape(name)}(?![\w-])", guide)
+    )
     assert not missing, f"docs/studies.md does not mention {missing}: add them to the guide"
 
 

@@ -32,9 +32,9 @@ def test_circle_is_the_circle_about_its_centre(make_case):
     out, vel = ref.outputs(T), ref.velocities(T)
     assert np.allclose(np.hypot(out[:, 0] - 1.0, out[:, 1] + 1.0), 2.0)
     assert np.allclose(out[:, 2], 3.0 + 0.1 * T) and np.all(out[:, 3] == 0.0)
-    assert np.allclose(out[0], [3.0, -1.0, 3.0, 0.0])                    # starts at centre + (radius, 0)
+    assert np.allclose(out[0], [3.0, -1.0, 3.0, 0.0])  # starts at centre + (radius, 0)
     assert np.allclose(ref.outputs(np.array([math.pi]))[0, :2], [1.0, 1.0])  # a quarter turn: rate t = pi/2
-    assert np.allclose(np.hypot(vel[:, 0], vel[:, 1]), 2.0 * 0.5)          # speed = radius * rate
+    assert np.allclose(np.hypot(vel[:, 0], vel[:, 1]), 2.0 * 0.5)  # speed = radius * rate
     assert np.allclose(vel, numeric_velocity(ref, T), atol=1e-6)
 
 
@@ -82,7 +82,9 @@ def test_a_clamped_spline_starts_and_stops_at_rest(make_case):
     inside = np.linspace(0.0, 1.0, 21)
     assert np.allclose(ref.outputs(inside), smoothstep(inside), atol=1e-12)
     velocity = 6 * inside - 6 * inside**2
-    assert np.allclose(ref.velocities(inside), np.column_stack([velocity, 2 * velocity, -velocity]), atol=1e-12)
+    assert np.allclose(
+        ref.velocities(inside), np.column_stack([velocity, 2 * velocity, -velocity]), atol=1e-12
+    )
 
 
 def test_spline_points_must_increase_in_time(make_case, tmp_path):
@@ -106,8 +108,14 @@ def file_study(tmp_path, path, **extra):
 @pytest.mark.parametrize("interpolation", ["linear", "cubic"])
 def test_file_reference_interpolates_its_samples(tmp_path, interpolation):
     times = np.linspace(0.0, 4.0, 9)
-    function, velocity = (cubic, cubic_velocity) if interpolation == "cubic" else (
-        lambda t: np.column_stack([2 * t, 1 - t, 0.5 * t, 0 * t]), lambda t: np.tile([2.0, -1.0, 0.5], (len(t), 1)))
+    function, velocity = (
+        (cubic, cubic_velocity)
+        if interpolation == "cubic"
+        else (
+            lambda t: np.column_stack([2 * t, 1 - t, 0.5 * t, 0 * t]),
+            lambda t: np.tile([2.0, -1.0, 0.5], (len(t), 1)),
+        )
+    )
     (tmp_path / "data").mkdir()
     write_csv(tmp_path / "data" / "flight.csv", points(function, times))
     ref = file_study(tmp_path, "data/flight.csv", interpolation=interpolation).cases[0].reference
@@ -117,7 +125,12 @@ def test_file_reference_interpolates_its_samples(tmp_path, interpolation):
     assert np.allclose(ref.outputs(np.array([-1.0, 6.0])), function(np.array([0.0, 4.0])))  # held outside
 
 
-WIGGLE = [[0.0, 0.0, 0.0, 1.0, 0.0], [2.0, 1.0, -1.0, 2.0, 0.5], [5.0, -2.0, 0.5, 1.0, 0.0], [9.0, 1.0, 2.0, 1.5, 0.0]]
+WIGGLE = [
+    [0.0, 0.0, 0.0, 1.0, 0.0],
+    [2.0, 1.0, -1.0, 2.0, 0.5],
+    [5.0, -2.0, 0.5, 1.0, 0.0],
+    [9.0, 1.0, 2.0, 1.5, 0.0],
+]
 KNOTS = np.array([row[0] for row in WIGGLE])
 EVERY_KIND = {
     "hover": {"kind": "hover", "position": [1.0, 2.0, 3.0]},
@@ -127,10 +140,14 @@ EVERY_KIND = {
     "circle": {"kind": "circle", "radius": 2.0, "rate": -1.3, "centre": [1.0, -1.0, 3.0], "climb_rate": 0.2},
     "figure8": {"kind": "figure8", "x_amplitude": 2.0, "y_amplitude": 0.7, "rate": 0.8, "climb_rate": 0.1},
     "waypoints": {"kind": "waypoints", "points": WIGGLE},
-    **{f"spline {end}": {"kind": "spline", "boundary": end, "points": WIGGLE}
-       for end in ["clamped", "natural", "not-a-knot"]},
-    **{f"file {how}": {"kind": "file", "path": "w.csv", "interpolation": how, "samples": WIGGLE}
-       for how in ["linear", "cubic"]},
+    **{
+        f"spline {end}": {"kind": "spline", "boundary": end, "points": WIGGLE}
+        for end in ["clamped", "natural", "not-a-knot"]
+    },
+    **{
+        f"file {how}": {"kind": "file", "path": "w.csv", "interpolation": how, "samples": WIGGLE}
+        for how in ["linear", "cubic"]
+    },
 }
 
 
@@ -164,14 +181,23 @@ def test_a_spline_is_built_once_per_reference(make_case):
     assert np.allclose(ref.outputs(KNOTS), np.asarray(WIGGLE)[:, 1:])
 
 
-@pytest.mark.parametrize(("content", "problem"), [
-    ("t,x,y,z\n0,0,0,0\n", r"flight.csv:1: header 't,x,y,z'; expected t,x,y,z,psi"),
-    ("t,x,y,z,psi\n0,0,0,0,0\n1,0,0,0\n", r"flight.csv:3: '1,0,0,0': expected five finite numbers"),
-    ("t,x,y,z,psi\n0,0,0,0,0\n1,0,nan,0,0\n", r"flight.csv:3: '1,0,nan,0,0': expected five finite numbers"),
-    ("t,x,y,z,psi\n# a comment\n0,0,0,0,0\n0,1,0,0,0\n", r"flight.csv:4: t = 0 does not increase \(previous 0\)"),
-    ("t,x,y,z,psi\n0,zero,0,0,0\n", r"flight.csv:2: '0,zero,0,0,0' is not five numbers"),
-    ("t,x,y,z,psi\n", r"flight.csv: no samples after the header"),
-])
+@pytest.mark.parametrize(
+    ("content", "problem"),
+    [
+        ("t,x,y,z\n0,0,0,0\n", r"flight.csv:1: header 't,x,y,z'; expected t,x,y,z,psi"),
+        ("t,x,y,z,psi\n0,0,0,0,0\n1,0,0,0\n", r"flight.csv:3: '1,0,0,0': expected five finite numbers"),
+        (
+            "t,x,y,z,psi\n0,0,0,0,0\n1,0,nan,0,0\n",
+            r"flight.csv:3: '1,0,nan,0,0': expected five finite numbers",
+        ),
+        (
+            "t,x,y,z,psi\n# a comment\n0,0,0,0,0\n0,1,0,0,0\n",
+            r"flight.csv:4: t = 0 does not increase \(previous 0\)",
+        ),
+        ("t,x,y,z,psi\n0,zero,0,0,0\n", r"flight.csv:2: '0,zero,0,0,0' is not five numbers"),
+        ("t,x,y,z,psi\n", r"flight.csv: no samples after the header"),
+    ],
+)
 def test_file_reference_problems_name_the_file_line_and_study_key(tmp_path, content, problem):
     (tmp_path / "flight.csv").write_text(content)
     with pytest.raises(StudyError) as error:
@@ -195,7 +221,9 @@ def test_a_file_of_figure8_samples_flies_the_case_the_figure8_flies(tmp_path):
     analytic = load_study(tmp_path / "eight.yaml").cases[0]
     times = 0.2 * np.arange(analytic.samples + analytic.controller.horizon)
     write_csv(tmp_path / "eight.csv", np.column_stack([times, analytic.reference.outputs(times)]))
-    (tmp_path / "file.yaml").write_text(f"study: eight\nbase:\n{base}  reference: {{kind: file, path: eight.csv}}\n")
+    (tmp_path / "file.yaml").write_text(
+        f"study: eight\nbase:\n{base}  reference: {{kind: file, path: eight.csv}}\n"
+    )
     sampled = load_study(tmp_path / "file.yaml").cases[0]
     rows = [compute_case(case).outcome.row for case in (analytic, sampled)]
     assert rows[0]["qp_steps"] > 0  # the constraints take part

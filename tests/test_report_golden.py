@@ -40,8 +40,11 @@ def test_report_matches_golden(records, profile):
     drift = golden.compare(records[profile], golden.read_golden(GOLDEN, profile), profile)
     if drift:
         versions = golden.version_differences(GOLDEN) or ["(same package versions as the golden files)"]
-        pytest.fail(f"{len(drift)} cells drifted from tests/golden/{profile}.csv; if intended, run "
-                    f"`{golden.COMMAND}` and review the diff.\n" + "\n".join(drift + versions), pytrace=False)
+        pytest.fail(
+            f"{len(drift)} cells drifted from tests/golden/{profile}.csv; if intended, run "
+            f"`{golden.COMMAND}` and review the diff.\n" + "\n".join(drift + versions),
+            pytrace=False,
+        )
 
 
 def test_golden_files_record_versions_and_no_timing():
@@ -58,18 +61,31 @@ def cell(records, table, row, column):
 # The figures SPEC section 6 and the issue quote, to their 4 significant digits: regenerating the golden files cannot
 # move these without this test failing too.
 HEADLINE = {
-    "paper": {("2", "PID", "rise_time_s"): 0.3601, ("2", "PID", "settling_time_s"): 2.7029,
-              ("2", "PID", "overshoot_pct"): 13.53, ("3", "PID", "rmse"): 0.5302, ("3", "MPC", "rmse"): 0.4430},
-    "paper_match": {("2", "MPC", "rise_time_s"): 0.4819, ("2", "MPC", "settling_time_s"): 1.1677,
-                    ("2", "MPC", "overshoot_pct"): 3.817, ("3", "MPC", "rmse"): 0.1515,
-                    ("2", "PID", "rise_time_s"): 0.3601},
+    "paper": {
+        ("2", "PID", "rise_time_s"): 0.3601,
+        ("2", "PID", "settling_time_s"): 2.7029,
+        ("2", "PID", "overshoot_pct"): 13.53,
+        ("3", "PID", "rmse"): 0.5302,
+        ("3", "MPC", "rmse"): 0.4430,
+    },
+    "paper_match": {
+        ("2", "MPC", "rise_time_s"): 0.4819,
+        ("2", "MPC", "settling_time_s"): 1.1677,
+        ("2", "MPC", "overshoot_pct"): 3.817,
+        ("3", "MPC", "rmse"): 0.1515,
+        ("2", "PID", "rise_time_s"): 0.3601,
+    },
 }
 
 
 @pytest.mark.parametrize("profile", HEADLINE)
 def test_headline_numbers(records, profile):
     for (table, row, column), expected in HEADLINE[profile].items():
-        assert cell(records[profile], table, row, column)["value"] == pytest.approx(expected, rel=5e-4), (table, row, column)
+        assert cell(records[profile], table, row, column)["value"] == pytest.approx(expected, rel=5e-4), (
+            table,
+            row,
+            column,
+        )
 
 
 def test_table1_reads_the_logged_case_definitions(records):
@@ -87,8 +103,15 @@ def test_cli_report_markdown_end_to_end(results):
     assert result.exit_code == 0, result.output
     text = result.output
     assert text.index("## Profile `paper`") < text.index("## Profile `paper_match`")
-    for title in ("Table 1: parameters used", "Table 2: altitude step", "Table 3: altitude RMSE", "Table 4: RMSE",
-                  "Disturbance rejection", "Stability: V*(k)", "Diverged stability cases"):
+    for title in (
+        "Table 1: parameters used",
+        "Table 2: altitude step",
+        "Table 3: altitude RMSE",
+        "Table 4: RMSE",
+        "Disturbance rejection",
+        "Stability: V*(k)",
+        "Diverged stability cases",
+    ):
         assert text.count(f"### {title}") == 2
     assert "| PID | 0.3601 / 0.3428 (+5.0 %) |" in text
     assert "| MPC | 0.4819 / 0.5042 (-4.4 %) |" in text

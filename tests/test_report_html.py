@@ -25,12 +25,15 @@ matrix:
 """
 #: Marks every image with whether it decoded, once the page has loaded (added to a copy of the page
 #: only: the report itself has no script).
-PROBE = ("<script>addEventListener('load', () => { for (const img of document.images) "
-         "img.setAttribute('data-loaded', img.complete && img.naturalWidth > 0 ? 'yes' : 'no'); "
-         "document.body.setAttribute('data-probed', 'yes'); });</script>")
+PROBE = (
+    "<script>addEventListener('load', () => { for (const img of document.images) "
+    "img.setAttribute('data-loaded', img.complete && img.naturalWidth > 0 ? 'yes' : 'no'); "
+    "document.body.setAttribute('data-probed', 'yes'); });</script>"
+)
 BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
-needs_browser = pytest.mark.skipif(BROWSER is None, reason="no chromium on PATH (apt-get install chromium; "
-                                                           ".ci/run installs it)")
+needs_browser = pytest.mark.skipif(
+    BROWSER is None, reason="no chromium on PATH (apt-get install chromium; .ci/run installs it)"
+)
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +44,9 @@ def page(tmp_path_factory) -> Path:
     result = runner.invoke(app, ["run", str(root / "tiny.yaml"), "--out", str(root / "results")])
     assert result.exit_code == 0, result.output
     out = root / "report.html"
-    result = runner.invoke(app, ["report", "--results", str(root / "results"), "--format", "html", "--out", str(out)])
+    result = runner.invoke(
+        app, ["report", "--results", str(root / "results"), "--format", "html", "--out", str(out)]
+    )
     assert result.exit_code == 0, result.output
     return out
 
@@ -59,8 +64,21 @@ def test_page_is_self_contained_with_contents_tables_and_figures(page):
 
 
 def _chromium(*arguments: str) -> subprocess.CompletedProcess:
-    return subprocess.run([BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                           "--virtual-time-budget=10000", *arguments], capture_output=True, text=True, timeout=120, check=False)
+    return subprocess.run(
+        [
+            BROWSER,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--virtual-time-budget=10000",
+            *arguments,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
 
 
 @needs_browser

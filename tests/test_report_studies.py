@@ -15,31 +15,80 @@ from quadstudy.report import ReportError, TableRequest, build_report, render, st
 from quadstudy.report.render import parse_csv
 from quadstudy.report.study_tables import compare_cells, pivot_cells
 
-METRICS = dict.fromkeys(("rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rise_time_s", "settling_time_s",
-                         "overshoot_pct", "solve_time_p50_us", "solve_time_p99_us"), math.nan)
+METRICS = dict.fromkeys(
+    (
+        "rmse_x",
+        "rmse_y",
+        "rmse_z",
+        "rmse_psi",
+        "rise_time_s",
+        "settling_time_s",
+        "overshoot_pct",
+        "solve_time_p50_us",
+        "solve_time_p99_us",
+    ),
+    math.nan,
+)
 
 
-def case(controller: str, seed: int, mass: float, rmse: float, horizon: int | None = 5, status: str = "ok") -> dict:
+def case(
+    controller: str, seed: int, mass: float, rmse: float, horizon: int | None = 5, status: str = "ok"
+) -> dict:
     """A summary row of study ``mine`` (axes: controller, horizon, parameters, seed)."""
     labels = [f"controller={controller}"] + ([f"horizon=N{horizon}"] if controller == "mpc" else [])
     labels += [f"parameters=m{mass:g}", f"seed=s{seed}"]
     parts = [controller] + ([f"N{horizon}"] if controller == "mpc" else []) + [f"m{mass:g}", f"s{seed}"]
-    return {"case_id": "-".join(["mine", *parts]), "study": "mine", "profile": "mine", "controller": controller,
-            "horizon": horizon if controller == "mpc" else None, "terminal": "dare" if controller == "mpc" else None,
-            "reference": "figure8", "disturbance": "none", "plant": "linear", "mass": mass, "model_mass": mass,
-            "seed": seed, "labels": ";".join(labels), "status": status, "message": "", "samples": 11, **METRICS,
-            "rmse_norm": rmse, "max_abs_u": 2.0 * rmse, "qp_steps": 10, "fallback_steps": 0, "vstar_increases": 1}
+    return {
+        "case_id": "-".join(["mine", *parts]),
+        "study": "mine",
+        "profile": "mine",
+        "controller": controller,
+        "horizon": horizon if controller == "mpc" else None,
+        "terminal": "dare" if controller == "mpc" else None,
+        "reference": "figure8",
+        "disturbance": "none",
+        "plant": "linear",
+        "mass": mass,
+        "model_mass": mass,
+        "seed": seed,
+        "labels": ";".join(labels),
+        "status": status,
+        "message": "",
+        "samples": 11,
+        **METRICS,
+        "rmse_norm": rmse,
+        "max_abs_u": 2.0 * rmse,
+        "qp_steps": 10,
+        "fallback_steps": 0,
+        "vstar_increases": 1,
+    }
 
 
 #: rmse_norm by (controller, horizon, mass) over seeds 1-3; the MPC N10 m20 seed-3 case diverged.
-RMSE = {("pid", None, 2.0): (0.5, 0.5, 0.5), ("mpc", 5, 2.0): (0.1, 0.2, 0.3), ("mpc", 10, 2.0): (0.1, 0.1, 0.4),
-        ("pid", None, 20.0): (0.6, 0.6, 0.6), ("mpc", 5, 20.0): (0.2, 0.2, 0.2), ("mpc", 10, 20.0): (0.3, 0.5, 9.0)}
+RMSE = {
+    ("pid", None, 2.0): (0.5, 0.5, 0.5),
+    ("mpc", 5, 2.0): (0.1, 0.2, 0.3),
+    ("mpc", 10, 2.0): (0.1, 0.1, 0.4),
+    ("pid", None, 20.0): (0.6, 0.6, 0.6),
+    ("mpc", 5, 20.0): (0.2, 0.2, 0.2),
+    ("mpc", 10, 20.0): (0.3, 0.5, 9.0),
+}
 
 
 @pytest.fixture
 def summary() -> pd.DataFrame:
-    rows = [case(controller, seed, mass, value, horizon, "diverged" if (horizon, mass, seed) == (10, 20.0, 3) else "ok")
-            for (controller, horizon, mass), values in RMSE.items() for seed, value in enumerate(values, 1)]
+    rows = [
+        case(
+            controller,
+            seed,
+            mass,
+            value,
+            horizon,
+            "diverged" if (horizon, mass, seed) == (10, 20.0, 3) else "ok",
+        )
+        for (controller, horizon, mass), values in RMSE.items()
+        for seed, value in enumerate(values, 1)
+    ]
     return pd.DataFrame(rows)
 
 
@@ -79,13 +128,20 @@ def test_pivot_splits_rows_by_any_other_axis_that_varies_in_a_cell(summary):
     cells = pivot_cells(lost, "seed", "mass", "rmse_norm")
     assert list(cells.columns[:3]) == ["seed", "controller", "horizon"]  # never averaged over controllers
     assert len(cells) == 3 * 3 * 2 and (cells["count"] + cells["diverged"] + cells["lost"] == 1).all()
-    assert cells.loc[(cells["seed"] == 1) & (cells["controller"] == "pid") & (cells["mass"] == 2), "lost"].item() == 1
+    assert (
+        cells.loc[(cells["seed"] == 1) & (cells["controller"] == "pid") & (cells["mass"] == 2), "lost"].item()
+        == 1
+    )
 
 
 def test_compare_gives_the_relative_difference_with_every_other_axis_equal(summary):
     cells = compare_cells(summary, "controller", "pid", "mpc")
-    pair = cells[(cells["horizon"] == 5) & (cells["mass"] == 2) & (cells["seed"] == 2)
-                 & (cells["metric"] == "rmse_norm")].iloc[0]  # the PID (no horizon) pairs with every MPC
+    pair = cells[
+        (cells["horizon"] == 5)
+        & (cells["mass"] == 2)
+        & (cells["seed"] == 2)
+        & (cells["metric"] == "rmse_norm")
+    ].iloc[0]  # the PID (no horizon) pairs with every MPC
     assert (pair["a_case"], pair["b_case"]) == ("mine-pid-m2-s2", "mine-mpc-N5-m2-s2")
     assert pair["rel_diff"] == pytest.approx((0.2 - 0.5) / 0.5)
     assert len(cells[cells["metric"] == "rmse_norm"]) == 12
@@ -97,15 +153,24 @@ def test_compare_gives_the_relative_difference_with_every_other_axis_equal(summa
     assert set(by_mass["a_case"].str.contains("-m2-")) == {True} and "parameters" not in by_mass
 
 
-@pytest.mark.parametrize(("request_", "message"), [
-    (TableRequest(pivot="horizon,weight", metric="rmse_norm"), "--pivot: 'weight' is not an axis of study mine; "
-                                                               "its axes: controller, horizon, parameters, seed, mass"),
-    (TableRequest(pivot="horizon,mass"), "--metric: needed with --pivot"),
-    (TableRequest(pivot="horizon,mass", metric="rmse_w"), "--metric: 'rmse_w' is not a metric of study mine"),
-    (TableRequest(pivot="horizon", metric="rmse_norm"), "--pivot: expected ROWS,COLUMNS"),
-    (TableRequest(compare="controller=pid"), "--compare: expected AXIS=A,B"),
-    (TableRequest(compare="controller=pid,lqr"), "--compare: no case of study mine has controller = lqr"),
-])
+@pytest.mark.parametrize(
+    ("request_", "message"),
+    [
+        (
+            TableRequest(pivot="horizon,weight", metric="rmse_norm"),
+            "--pivot: 'weight' is not an axis of study mine; "
+            "its axes: controller, horizon, parameters, seed, mass",
+        ),
+        (TableRequest(pivot="horizon,mass"), "--metric: needed with --pivot"),
+        (
+            TableRequest(pivot="horizon,mass", metric="rmse_w"),
+            "--metric: 'rmse_w' is not a metric of study mine",
+        ),
+        (TableRequest(pivot="horizon", metric="rmse_norm"), "--pivot: expected ROWS,COLUMNS"),
+        (TableRequest(compare="controller=pid"), "--compare: expected AXIS=A,B"),
+        (TableRequest(compare="controller=pid,lqr"), "--compare: no case of study mine has controller = lqr"),
+    ],
+)
 def test_a_bad_request_is_one_line_naming_the_option(results, request_, message):
     root, _ = results
     with pytest.raises(ReportError) as error:
@@ -118,12 +183,14 @@ def test_a_misspelt_metric_is_said_once_for_every_study_with_the_closest_names(r
     (root / "theirs").mkdir()
     theirs = summary.assign(study="theirs", case_id=summary["case_id"].str.replace("mine", "theirs"))
     theirs.to_csv(root / "theirs" / "summary.csv", index=False)
-    result = CliRunner().invoke(app, ["report", "--results", str(root), "--pivot", "horizon,mass",
-                                      "--metric", "rmse_nrm"])
+    result = CliRunner().invoke(
+        app, ["report", "--results", str(root), "--pivot", "horizon,mass", "--metric", "rmse_nrm"]
+    )
     lines = [line for line in result.output.splitlines() if "rmse_nrm" in line]
     assert result.exit_code == 2 and len(lines) == 1, result.output
-    assert lines[0].startswith("--metric: 'rmse_nrm' is not a metric of study mine, theirs; "
-                               "did you mean 'rmse_norm'"), lines
+    assert lines[0].startswith(
+        "--metric: 'rmse_nrm' is not a metric of study mine, theirs; did you mean 'rmse_norm'"
+    ), lines
 
 
 def test_cli_pivot_and_compare_in_every_format_from_one_study_folder(results):
@@ -131,7 +198,10 @@ def test_cli_pivot_and_compare_in_every_format_from_one_study_folder(results):
     base = ["report", "--results", str(folder)]
     outputs = {}
     for fmt in ("markdown", "csv", "latex", "json"):
-        for option in (["--pivot", "horizon,mass", "--metric", "rmse_norm"], ["--compare", "controller=pid,mpc"]):
+        for option in (
+            ["--pivot", "horizon,mass", "--metric", "rmse_norm"],
+            ["--compare", "controller=pid,mpc"],
+        ):
             result = CliRunner().invoke(app, [*base, *option, "--format", fmt])
             assert result.exit_code == 0, result.output
             outputs[fmt, option[0]] = result.output
@@ -139,7 +209,9 @@ def test_cli_pivot_and_compare_in_every_format_from_one_study_folder(results):
     assert "Missing" not in outputs["markdown", "--pivot"] and "Table 1" not in outputs["markdown", "--pivot"]
     records = parse_csv(outputs["csv", "--pivot"])
     assert len(records) == 6 and {r["table"] for r in records} == {"pivot"}  # one record per cell
-    assert json.loads(outputs["json", "--pivot"])[0]["cases"] == "mine-pid-m2-s1;mine-pid-m2-s2;mine-pid-m2-s3"
+    assert (
+        json.loads(outputs["json", "--pivot"])[0]["cases"] == "mine-pid-m2-s1;mine-pid-m2-s2;mine-pid-m2-s3"
+    )
     assert len(json.loads(outputs["json", "--compare"])) == len(parse_csv(outputs["csv", "--compare"]))
     assert "-60.0 %" in outputs["markdown", "--compare"]  # (0.2 - 0.5) / 0.5
     for fmt_option in (("latex", "--pivot"), ("latex", "--compare")):
@@ -148,11 +220,16 @@ def test_cli_pivot_and_compare_in_every_format_from_one_study_folder(results):
 
 def test_compare_reads_an_arrow_in_latex_and_no_negative_zero(tmp_path, summary):
     nearly = summary["case_id"] == "mine-mpc-N5-m20-s1"
-    summary.loc[nearly, ["rmse_norm", "max_abs_u"]] = [0.6 * (1 - 1e-5), 1.2 * (1 - 1e-5)]  # PID m20: 0.6, 1.2
+    summary.loc[nearly, ["rmse_norm", "max_abs_u"]] = [
+        0.6 * (1 - 1e-5),
+        1.2 * (1 - 1e-5),
+    ]  # PID m20: 0.6, 1.2
     summary.to_csv(tmp_path / "summary.csv", index=False)
     base = ["report", "--results", str(tmp_path), "--compare", "controller=pid,mpc", "--format"]
     latex_text = CliRunner().invoke(app, [*base, "latex"]).output
-    assert r"controller = pid $\rightarrow$ controller = mpc" in latex_text and "textgreater" not in latex_text
+    assert (
+        r"controller = pid $\rightarrow$ controller = mpc" in latex_text and "textgreater" not in latex_text
+    )
     markdown_text = CliRunner().invoke(app, [*base, "markdown"]).output
     assert "+0.0 %" in markdown_text and "-0.0 %" not in markdown_text
 

@@ -24,8 +24,17 @@ matrix:
     - {kind: mpc, label: mpc, horizon: 3, model_parameters: {mass: 2.5, inertia: 0.2}}
     - {kind: pid, label: pid}
 """
-PARAMETERS = {"mass", "arm_length", "gravity", "inertia", "moment_coefficient", "thrust_coefficient",
-              "principal_inertias", "configuration", "vehicle"}  # vehicle: null, its numbers are written out
+PARAMETERS = {
+    "mass",
+    "arm_length",
+    "gravity",
+    "inertia",
+    "moment_coefficient",
+    "thrust_coefficient",
+    "principal_inertias",
+    "configuration",
+    "vehicle",
+}  # vehicle: null, its numbers are written out
 
 
 def logged_definition(path) -> dict:
@@ -41,7 +50,9 @@ def test_a_log_alone_names_the_vehicle_that_flew_and_the_bound_that_applied(tmp_
     result = CliRunner().invoke(app, ["run", str(study), "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     mpc = logged_definition(tmp_path / "resolved" / "resolved-mpc.mcap")
-    assert set(mpc["parameters"]) == PARAMETERS and [k for k, v in mpc["parameters"].items() if v is None] == ["vehicle"]
+    assert set(mpc["parameters"]) == PARAMETERS and [
+        k for k, v in mpc["parameters"].items() if v is None
+    ] == ["vehicle"]
     assert mpc["parameters"]["mass"] == 2.0 and mpc["parameters"]["inertia"] == QuadParams().inertia
     model = mpc["controller"]["model_parameters"]
     assert set(model) == PARAMETERS and [k for k, v in model.items() if v is None] == ["vehicle"]
@@ -53,8 +64,12 @@ def test_a_log_alone_names_the_vehicle_that_flew_and_the_bound_that_applied(tmp_
 
 
 def test_resolution_is_idempotent_and_keeps_given_bounds():
-    case = CaseSpec(id="a", study="s", parameters={"gravity": 9.0},
-                    controller={"kind": "mpc", "input_bound": 3.0, "model_parameters": {"mass": 4.0}})
+    case = CaseSpec(
+        id="a",
+        study="s",
+        parameters={"gravity": 9.0},
+        controller={"kind": "mpc", "input_bound": 3.0, "model_parameters": {"mass": 4.0}},
+    )
     assert case.vehicle == QuadParams(gravity=9.0) and case.model_vehicle == QuadParams(mass=4.0, gravity=9.0)
     assert case.input_bound == 3.0
     again = CaseSpec(**case.definition())
@@ -64,7 +79,9 @@ def test_resolution_is_idempotent_and_keeps_given_bounds():
 
 
 def test_the_position_pid_bound_is_resolved_on_the_plant_and_the_altitude_pid_reports_the_unenforced_one():
-    position = CaseSpec(id="p", study="s", parameters={"mass": 2.0}, controller={"kind": "pid", "loops": "position"})
+    position = CaseSpec(
+        id="p", study="s", parameters={"mass": 2.0}, controller={"kind": "pid", "loops": "position"}
+    )
     assert position.controller.input_bound == position.input_bound == 2.0 * 9.81 / 4
     assert CaseSpec(**position.definition()) == position
     altitude = CaseSpec(id="a", study="s", parameters={"mass": 2.0}, controller={"kind": "pid"})

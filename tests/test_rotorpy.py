@@ -65,8 +65,9 @@ def test_rotorpy_allocation_is_the_models_input_map(vehicle):
     plant = rotorpy_plant(params)
     b = LinearModel.at_hover(params, 0.2).b
     np.testing.assert_allclose(plant.vehicle.f_to_TM[0], b[8] * params.mass, rtol=1e-14)
-    np.testing.assert_allclose(plant.vehicle.f_to_TM[1:], np.diag(params.principal_inertia) @ b[9:12],
-                               rtol=1e-14, atol=1e-18)
+    np.testing.assert_allclose(
+        plant.vehicle.f_to_TM[1:], np.diag(params.principal_inertia) @ b[9:12], rtol=1e-14, atol=1e-18
+    )
 
 
 @pytest.mark.parametrize("motor_lag", [False, True])
@@ -84,7 +85,10 @@ def test_motor_lag_delays_the_thrust():
     the instantaneous motors' by about (climb acceleration) * tau_m."""
     params = QuadParams(mass=2.0)
     u = np.full(4, 0.5)
-    rates = [rotorpy_plant(params, motor_lag=lag).advance(np.zeros(12), u, NO_RATE, NO_FORCE)[8] for lag in (False, True)]
+    rates = [
+        rotorpy_plant(params, motor_lag=lag).advance(np.zeros(12), u, NO_RATE, NO_FORCE)[8]
+        for lag in (False, True)
+    ]
     shortfall = 4 * 0.5 / params.mass * Aerodynamics().motor_time_constant
     assert rates[1] < rates[0]
     assert rates[0] - rates[1] == pytest.approx(shortfall, rel=0.1)
@@ -93,13 +97,16 @@ def test_motor_lag_delays_the_thrust():
 def test_aero_drag_slows_the_vehicle():
     x = np.zeros(12)
     x[6] = 5.0  # xdot, m/s
-    speeds = [rotorpy_plant(QuadParams(mass=2.0), aero=aero).advance(x, np.zeros(4), NO_RATE, NO_FORCE)[6]
-              for aero in (False, True)]
+    speeds = [
+        rotorpy_plant(QuadParams(mass=2.0), aero=aero).advance(x, np.zeros(4), NO_RATE, NO_FORCE)[6]
+        for aero in (False, True)
+    ]
     assert speeds[0] == pytest.approx(5.0, abs=1e-9) and speeds[1] < 5.0 - 1e-3
 
 
-@pytest.mark.parametrize(("reference", "mass"), [({"kind": "step"}, 20.0), ({"kind": "path3d"}, 20.0),
-                                                 ({"kind": "path3d"}, 2.0)])
+@pytest.mark.parametrize(
+    ("reference", "mass"), [({"kind": "step"}, 20.0), ({"kind": "path3d"}, 20.0), ({"kind": "path3d"}, 2.0)]
+)
 def test_rotorpy_agrees_with_the_nonlinear_plant(make_case, reference, mass):
     """Conversions exercised: Euler <-> quaternion (attitude), world position and velocity, body rates,
     u -> cmd_motor_thrusts = u + m g / 4 -> rotor speed sqrt(T / K_f), + configuration rotor positions

@@ -58,17 +58,24 @@ def scene_messages(path: Path) -> dict[str, list]:
 def rotation(q: dict) -> np.ndarray:
     """The rotation matrix of a unit quaternion {x, y, z, w}."""
     x, y, z, w = q["x"], q["y"], q["z"], q["w"]
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def euler_zyx(matrix: np.ndarray) -> np.ndarray:
     """(phi, theta, psi) of R_ZYX for |theta| < pi / 2."""
-    return np.array([np.arctan2(matrix[2, 1], matrix[2, 2]), -np.arcsin(matrix[2, 0]),
-                     np.arctan2(matrix[1, 0], matrix[0, 0])])
+    return np.array(
+        [
+            np.arctan2(matrix[2, 1], matrix[2, 2]),
+            -np.arcsin(matrix[2, 0]),
+            np.arctan2(matrix[1, 0], matrix[0, 0]),
+        ]
+    )
 
 
 def test_transforms_and_poses_equal_the_state_at_every_sample(flown):
@@ -151,30 +158,61 @@ def test_the_torque_equations_place_the_rotors():
 def _trajectory(samples: int) -> Trajectory:
     rng = np.random.default_rng(1)
     return Trajectory(
-        time=np.arange(samples) * 0.05, state=rng.normal(size=(samples, 12)), reference=rng.normal(size=(samples, 4)),
-        input=rng.normal(size=(samples, 4)), disturbance=np.zeros((samples, 3)), solver_status=["optimal"] * samples,
-        solver_iterations=np.ones(samples, dtype=int), solve_time_us=np.ones(samples), cost=np.ones(samples),
-        qp_solved=np.ones(samples, dtype=bool), active_constraints=np.zeros(samples, dtype=int),
-        stage_cost=np.ones(samples))
+        time=np.arange(samples) * 0.05,
+        state=rng.normal(size=(samples, 12)),
+        reference=rng.normal(size=(samples, 4)),
+        input=rng.normal(size=(samples, 4)),
+        disturbance=np.zeros((samples, 3)),
+        solver_status=["optimal"] * samples,
+        solver_iterations=np.ones(samples, dtype=int),
+        solve_time_us=np.ones(samples),
+        cost=np.ones(samples),
+        qp_solved=np.ones(samples, dtype=bool),
+        active_constraints=np.zeros(samples, dtype=int),
+        stage_cost=np.ones(samples),
+    )
 
 
 def test_a_file_of_many_chunks_reads_back_through_its_indexes_as_through_a_stream(tmp_path):
     path = tmp_path / "long.mcap"
-    path.write_bytes(mcapfile.mcap_bytes(
-        [mcapfile.ChannelMessages("/a", "a", "jsonschema", b"{}", "json", [0, 5, 5, 9], [0, 1, 2, 3],
-                                  [b'{"v":%d}' % i for i in range(4)]),
-         mcapfile.ChannelMessages("/b", "b", "jsonschema", b"{}", "json", [5], [0], [b"{}"])],
-        {"m": {"k": "v"}}, library="test", chunk_size=60))
+    path.write_bytes(
+        mcapfile.mcap_bytes(
+            [
+                mcapfile.ChannelMessages(
+                    "/a",
+                    "a",
+                    "jsonschema",
+                    b"{}",
+                    "json",
+                    [0, 5, 5, 9],
+                    [0, 1, 2, 3],
+                    [b'{"v":%d}' % i for i in range(4)],
+                ),
+                mcapfile.ChannelMessages("/b", "b", "jsonschema", b"{}", "json", [5], [0], [b"{}"]),
+            ],
+            {"m": {"k": "v"}},
+            library="test",
+            chunk_size=60,
+        )
+    )
     with open(path, "rb") as stream:
         reader = make_reader(stream, validate_crcs=True)
         indexed = [(c.topic, m.log_time, m.sequence, m.data) for _, c, m in reader.iter_messages()]
         summary = reader.get_summary()
-    assert indexed == [("/a", 0, 0, b'{"v":0}'), ("/a", 5, 1, b'{"v":1}'), ("/a", 5, 2, b'{"v":2}'), ("/b", 5, 0, b"{}"),
-                       ("/a", 9, 3, b'{"v":3}')]
+    assert indexed == [
+        ("/a", 0, 0, b'{"v":0}'),
+        ("/a", 5, 1, b'{"v":1}'),
+        ("/a", 5, 2, b'{"v":2}'),
+        ("/b", 5, 0, b"{}"),
+        ("/a", 9, 3, b'{"v":3}'),
+    ]
     assert len(summary.chunk_indexes) > 1 and summary.statistics.message_count == 5
     with open(path, "rb") as stream:
-        streamed = [(r.channel_id, r.log_time, r.sequence, r.data) for r in StreamReader(stream).records
-                    if isinstance(r, Message)]
+        streamed = [
+            (r.channel_id, r.log_time, r.sequence, r.data)
+            for r in StreamReader(stream).records
+            if isinstance(r, Message)
+        ]
     assert [(("/a", "/b")[c - 1], t, s, d) for c, t, s, d in streamed] == indexed
 
 

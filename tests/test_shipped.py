@@ -5,10 +5,10 @@ the package's version, licence and type marker."""
 from __future__ import annotations
 
 import re
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 import typer
 from typer.testing import CliRunner
 
@@ -63,17 +63,23 @@ def test_a_shipped_study_runs_by_name_from_any_folder(tmp_path, monkeypatch):
     assert (tmp_path / "out" / "references_tour" / "references_tour-recorded.mcap").is_file()
     result = runner.invoke(app, ["validate", "papr"])
     assert result.exit_code == 2
-    assert "papr: no such study file, nor a shipped study of that name; did you mean 'paper'?" in result.output
+    assert (
+        "papr: no such study file, nor a shipped study of that name; did you mean 'paper'?" in result.output
+    )
 
 
 def test_init_copies_the_shipped_studies_and_refuses_to_overwrite(tmp_path):
     runner = CliRunner()
     result = runner.invoke(app, ["init", str(tmp_path / "mine")])
     assert result.exit_code == 0, result.output
-    copied = sorted(path.relative_to(tmp_path / "mine") for path in (tmp_path / "mine").rglob("*") if path.is_file())
+    copied = sorted(
+        path.relative_to(tmp_path / "mine") for path in (tmp_path / "mine").rglob("*") if path.is_file()
+    )
     assert copied == shipped_files()
     assert load_study(tmp_path / "mine" / "paper.yaml").name == "paper"  # includes resolve beside the copy
-    assert load_study(tmp_path / "mine" / "examples" / "references_tour.yaml").cases[-1].reference.kind == "file"
+    assert (
+        load_study(tmp_path / "mine" / "examples" / "references_tour.yaml").cases[-1].reference.kind == "file"
+    )
     (tmp_path / "mine" / "paper.yaml").write_text("study: edited\n")
     result = runner.invoke(app, ["init", str(tmp_path / "mine")])
     assert result.exit_code == 2 and "exist there already; nothing was copied" in result.output

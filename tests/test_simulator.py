@@ -6,8 +6,12 @@ from quadstudy.run.simulate import simulate
 
 
 def test_noise_is_seeded_and_only_on_the_named_states(make_case):
-    settings = dict(reference={"kind": "hover", "position": [0, 0, 1]}, duration=4.0, controller={"kind": "mpc"},
-                    noise={"std": 0.01, "states": ["x", "z"]})
+    settings = dict(
+        reference={"kind": "hover", "position": [0, 0, 1]},
+        duration=4.0,
+        controller={"kind": "mpc"},
+        noise={"std": 0.01, "states": ["x", "z"]},
+    )
     first, again = simulate(make_case(seed=3, **settings)), simulate(make_case(seed=3, **settings))
     other = simulate(make_case(seed=4, **settings))
     np.testing.assert_array_equal(first.measurement, again.measurement)
@@ -19,9 +23,18 @@ def test_noise_is_seeded_and_only_on_the_named_states(make_case):
 
 
 def test_a_force_pulse_moves_the_vehicle_only_while_and_after_it_acts(make_case):
-    pulse = [{"kind": "pulse", "start": 1.0, "end": 1.4, "direction": "x", "magnitude": 0.1, "units": "weight"}]
-    trajectory = simulate(make_case(parameters={"mass": 2.0}, reference={"kind": "hover"}, duration=3.0,
-                                    controller={"kind": "mpc"}, disturbances=pulse))
+    pulse = [
+        {"kind": "pulse", "start": 1.0, "end": 1.4, "direction": "x", "magnitude": 0.1, "units": "weight"}
+    ]
+    trajectory = simulate(
+        make_case(
+            parameters={"mass": 2.0},
+            reference={"kind": "hover"},
+            duration=3.0,
+            controller={"kind": "mpc"},
+            disturbances=pulse,
+        )
+    )
     acting = (trajectory.time >= 1.0) & (trajectory.time < 1.4)
     np.testing.assert_allclose(trajectory.disturbance[acting, 0], 0.1 * 2.0 * 9.81)
     assert np.all(trajectory.disturbance[~acting] == 0.0)
@@ -31,14 +44,27 @@ def test_a_force_pulse_moves_the_vehicle_only_while_and_after_it_acts(make_case)
 
 def test_an_impulse_changes_velocity_by_impulse_over_mass(make_case):
     kick = [{"kind": "impulse", "time": 1.0, "direction": "y", "magnitude": 0.5}]
-    trajectory = simulate(make_case(parameters={"mass": 2.0}, reference={"kind": "hover"}, duration=1.2,
-                                    controller={"kind": "pid"}, disturbances=kick))
+    trajectory = simulate(
+        make_case(
+            parameters={"mass": 2.0},
+            reference={"kind": "hover"},
+            duration=1.2,
+            controller={"kind": "pid"},
+            disturbances=kick,
+        )
+    )
     # the PID does not act on y: between samples the velocity stays at J / m
     assert trajectory.state[-1, 7] == np.float64(0.5 / 2.0)
 
 
 def test_divergence_stops_the_case_at_the_last_good_sample(make_case):
-    trajectory = simulate(make_case(initial_state={"q": 1.0}, reference={"kind": "hover"}, divergence_limit=2.0,
-                                    controller={"kind": "pid", "kp": 0.0, "kd": 0.0}))
+    trajectory = simulate(
+        make_case(
+            initial_state={"q": 1.0},
+            reference={"kind": "hover"},
+            divergence_limit=2.0,
+            controller={"kind": "pid", "kp": 0.0, "kd": 0.0},
+        )
+    )
     assert trajectory.status == "diverged" and "divergence_limit 2" in trajectory.message
     assert trajectory.samples < 101 and np.all(np.abs(trajectory.state) <= 2.0)

@@ -29,8 +29,12 @@ def started_controller(case):
 def test_soft_qp_has_the_qps_solution_where_the_qp_is_feasible(make_case, backend):
     """A 3 m step in y with |roll| <= 0.05 rad: the angle rows are active at k = 0, the QP is
     feasible, and the exact penalty gives the same plan with zero slack."""
-    case = make_case(parameters={"mass": 2.0}, reference={"kind": "step", "axis": "y", "value": 3.0}, duration=2.0,
-                     controller={"kind": "mpc", "horizon": 6, "angle_bounds": [0.05, 0.05, 3.0], "backend": backend})
+    case = make_case(
+        parameters={"mass": 2.0},
+        reference={"kind": "step", "axis": "y", "value": 3.0},
+        duration=2.0,
+        controller={"kind": "mpc", "horizon": 6, "angle_bounds": [0.05, 0.05, 3.0], "backend": backend},
+    )
     controller, log = started_controller(case)
     assert log.status[0] == "optimal" and log.active_constraints[0] > 0
     angle_rows = 3 * case.controller.horizon
@@ -48,9 +52,19 @@ def test_soft_qp_has_the_qps_solution_where_the_qp_is_feasible(make_case, backen
 def test_infeasible_steps_take_the_soft_input_and_say_so(make_case, backend, condensing):
     """Pitched 0.5 rad with a 0.01 rad bound: no plan keeps the bound, the soft QP's does its best
     within the (hard) input bound, and every such step has status 'soft' and no V*."""
-    case = make_case(initial_state={"theta": 0.5}, reference={"kind": "hover"}, duration=2.0,
-                     controller={"kind": "mpc", "angle_bounds": [0.01, 0.01, 0.01], "input_bound": 0.01,
-                                 "fallback": "soft", "backend": backend, "condensing": condensing})
+    case = make_case(
+        initial_state={"theta": 0.5},
+        reference={"kind": "hover"},
+        duration=2.0,
+        controller={
+            "kind": "mpc",
+            "angle_bounds": [0.01, 0.01, 0.01],
+            "input_bound": 0.01,
+            "fallback": "soft",
+            "backend": backend,
+            "condensing": condensing,
+        },
+    )
     trajectory = simulate(case)
     assert trajectory.status == "ok" and set(trajectory.solver_status) == {SOFT}
     assert SOFT in STEP_STATUSES and SOFT not in USABLE_STEPS
@@ -60,9 +74,18 @@ def test_infeasible_steps_take_the_soft_input_and_say_so(make_case, backend, con
 
 
 def test_soft_without_angle_bounds_falls_back_to_the_shifted_plan(make_case):
-    case = make_case(initial_state={"theta": 0.5}, reference={"kind": "hover"}, duration=1.0,
-                     controller={"kind": "mpc", "angle_bounds": None, "input_bound": 1e-9, "fallback": "soft",
-                                 "solver_settings": {"max_iter": 1}})
+    case = make_case(
+        initial_state={"theta": 0.5},
+        reference={"kind": "hover"},
+        duration=1.0,
+        controller={
+            "kind": "mpc",
+            "angle_bounds": None,
+            "input_bound": 1e-9,
+            "fallback": "soft",
+            "solver_settings": {"max_iter": 1},
+        },
+    )
     trajectory = simulate(case)
     failed = [status for status in trajectory.solver_status if status not in USABLE_STEPS]
     assert failed and SOFT not in failed and trajectory.status == "ok"

@@ -54,7 +54,9 @@ def folder(tmp_path_factory) -> Path:
 def raw_solver(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """V* and stage cost straight from the /solver messages (null -> NaN), without quadstudy's reader."""
     with open(path, "rb") as stream:
-        messages = [json.loads(m.data) for _, c, m in make_reader(stream).iter_messages() if c.topic == "/solver"]
+        messages = [
+            json.loads(m.data) for _, c, m in make_reader(stream).iter_messages() if c.topic == "/solver"
+        ]
     column = lambda key: np.array([np.nan if m[key] is None else m[key] for m in messages], dtype=float)  # noqa: E731
     return column("cost"), column("stage_cost")
 
@@ -126,8 +128,15 @@ def synthetic(cost, stage, error, status="ok", moving=False):
     state = np.zeros((n, 12))
     state[:, 0], state[:, 1] = error, reference[:, 1]
     base = failed_trajectory("")
-    return replace(base, time=0.2 * np.arange(n), state=state, reference=reference, cost=np.asarray(cost, float),
-                   stage_cost=np.asarray(stage, float), status=status)
+    return replace(
+        base,
+        time=0.2 * np.arange(n),
+        state=state,
+        reference=reference,
+        cost=np.asarray(cost, float),
+        stage_cost=np.asarray(stage, float),
+        status=status,
+    )
 
 
 def row_for(traj, fixed_point=True):
@@ -177,5 +186,7 @@ def test_logs_of_cases_not_in_the_last_run_are_left_out(folder, tmp_path):
     (copy / "summary.csv").unlink()  # without it every log is read, but a log is only its own case's
     without_summary, problems = read_results(copy)
     assert len(without_summary) == len(records)
-    assert problems == ["stability-removed-N7.mcap: records case id 'stability-dare-regulate-N10', not its file "
-                        "name; left out"]
+    assert problems == [
+        "stability-removed-N7.mcap: records case id 'stability-dare-regulate-N10', not its file "
+        "name; left out"
+    ]

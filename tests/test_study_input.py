@@ -45,15 +45,19 @@ def test_the_value_count_stops_the_reading_where_it_is_exceeded(tmp_path):
     # a 100 kB cap allows 10,000 values: read; a 10 kB cap 1,000: refused at the 1,001st, entry 200 (line 202)
     assert len(read_yaml(path, InputLimits(max_file_bytes=100_000))[0]["description"]) == 600
     assert refused(path, InputLimits(max_file_bytes=10_000)) == [
-        f"{path}:202: more than 1000 values (aliases expanded; the limit follows --max-file-size)"]
+        f"{path}:202: more than 1000 values (aliases expanded; the limit follows --max-file-size)"
+    ]
 
 
 def test_aliases_count_as_what_they_expand_to(tmp_path):
     path = tmp_path / "study.yaml"
-    path.write_text("study: s\na: &a [1, 1, 1, 1, 1, 1, 1, 1, 1]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
-                    "c: [*b, *b, *b, *b, *b, *b, *b, *b, *b, *b]\n")
+    path.write_text(
+        "study: s\na: &a [1, 1, 1, 1, 1, 1, 1, 1, 1]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
+        "c: [*b, *b, *b, *b, *b, *b, *b, *b, *b, *b]\n"
+    )
     assert refused(path, InputLimits(max_file_bytes=5_000)) == [
-        f"{path}:4: more than 500 values (aliases expanded; the limit follows --max-file-size)"]
+        f"{path}:4: more than 500 values (aliases expanded; the limit follows --max-file-size)"
+    ]
 
 
 def test_deep_nesting_is_refused_while_reading_not_by_a_recursion_error(tmp_path):
@@ -73,20 +77,34 @@ def test_yaml_12_core_schema(tmp_path):
     """YAML 1.1's coercions are gone: yes/on are strings, 1:30 is no base-60 number, 017 is 17;
     1e3 and 0x10 are numbers; timestamps stay strings."""
     path = tmp_path / "study.yaml"
-    path.write_text("a: yes\nb: on\nc: 1:30\nd: 017\ne: 1e3\nf: 0x10\ng: 2001-12-14\nh: ~\ni: True\nj: -.inf\n")
+    path.write_text(
+        "a: yes\nb: on\nc: 1:30\nd: 017\ne: 1e3\nf: 0x10\ng: 2001-12-14\nh: ~\ni: True\nj: -.inf\n"
+    )
     data, problems = read_yaml(path)
-    assert data == {"a": "yes", "b": "on", "c": "1:30", "d": 17, "e": 1000.0, "f": 16, "g": "2001-12-14",
-                    "h": None, "i": True, "j": float("-inf")}
+    assert data == {
+        "a": "yes",
+        "b": "on",
+        "c": "1:30",
+        "d": 17,
+        "e": 1000.0,
+        "f": 16,
+        "g": "2001-12-14",
+        "h": None,
+        "i": True,
+        "j": float("-inf"),
+    }
     assert problems == [f"{path}: j: must be a finite number (got -inf)"]
 
 
 def test_keys_must_be_strings(tmp_path):
     path = tmp_path / "study.yaml"
-    path.write_text(textwrap.dedent("""\
+    path.write_text(
+        textwrap.dedent("""\
         study: s
         base:
           initial_state: {1: 0.5}
-    """))
+    """)
+    )
     assert refused(path)[0] == f"{path}:3: key 1 is not a string (keys are names; quote it)"
 
 
@@ -95,14 +113,21 @@ def test_the_horizon_bound_follows_the_machine_and_can_be_raised(tmp_path):
     path = tmp_path / "study.yaml"
     path.write_text("study: s\nmatrix:\n  horizon: [5, 200]\n")
     assert refused(path, InputLimits(max_horizon=100))[0].startswith(
-        f"{path}: matrix.horizon[1]: horizon 200 is more than the limit of 100 (--max-horizon): one case would need")
+        f"{path}: matrix.horizon[1]: horizon 200 is more than the limit of 100 (--max-horizon): one case would need"
+    )
     assert len(load_study(path, inputs=InputLimits(max_horizon=200)).cases) == 2
 
 
-@pytest.mark.parametrize(("arguments", "line"), [
-    (["--mass", "-1"], "--mass: expected a positive number of kg, got -1.0"),  # nan: test_error_lines
-    (["--horizons", "100000000", "--max-horizon", "50"], "--horizons: horizon 100000000 is more than the limit of 50"),
-])
+@pytest.mark.parametrize(
+    ("arguments", "line"),
+    [
+        (["--mass", "-1"], "--mass: expected a positive number of kg, got -1.0"),  # nan: test_error_lines
+        (
+            ["--horizons", "100000000", "--max-horizon", "50"],
+            "--horizons: horizon 100000000 is more than the limit of 50",
+        ),
+    ],
+)
 def test_bench_refuses_before_timing(arguments, line):
     result = CliRunner().invoke(app, ["bench", "--backends", "daqp", "--steps", "2", *arguments])
     assert result.exit_code == 2 and isinstance(result.exception, (SystemExit, type(None)))

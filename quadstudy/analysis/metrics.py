@@ -32,9 +32,7 @@ def tracking_rmse(outputs: np.ndarray, reference: np.ndarray) -> dict[str, float
     - ``rmse_x``, ``rmse_y``, ``rmse_z`` (m), ``rmse_psi`` (rad): ``rmse`` of each column.
     - ``rmse_norm`` (m): sqrt(rmse_x^2 + rmse_y^2 + rmse_z^2), Table 4's "Norm" (psi excluded).
     """
-    result = {
-        f"rmse_{name}": rmse(outputs[:, i], reference[:, i]) for i, name in enumerate(OUTPUT_NAMES)
-    }
+    result = {f"rmse_{name}": rmse(outputs[:, i], reference[:, i]) for i, name in enumerate(OUTPUT_NAMES)}
     result["rmse_norm"] = float(np.linalg.norm([result[f"rmse_{name}"] for name in "xyz"]))
     return result
 
@@ -71,8 +69,9 @@ SETTLING_THRESHOLD = 0.02  # step_info's settling band, a fraction of |y_final -
 RISE_LIMITS = (0.1, 0.9)  # step_info's rise levels, fractions of the step
 
 
-def rise_interval(t: np.ndarray, y: np.ndarray, y_initial: float = 0.0,
-                  rise_limits: tuple[float, float] = RISE_LIMITS) -> tuple[float, float]:
+def rise_interval(
+    t: np.ndarray, y: np.ndarray, y_initial: float = 0.0, rise_limits: tuple[float, float] = RISE_LIMITS
+) -> tuple[float, float]:
     """(t_lo, t_hi) s: the first times the normalised response (``step_info``) reaches
     rise_limits[0] and rise_limits[1]; rise_time_s = t_hi - t_lo. NaN where never reached or
     without a step (y[-1] == y_initial)."""

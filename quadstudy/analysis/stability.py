@@ -49,9 +49,26 @@ VERDICTS = {
 
 #: Columns of the stability table, in order.
 COLUMNS = (
-    "case_id", "setup", "study", "reference", "fixed_point", "terminal", "horizon", "model_mass", "status",
-    "samples", "last_logged_s", "fallback_steps", "first_fallback_s", "vstar_increases", "vstar_max_increase",
-    "lyapunov_violations", "lyapunov_worst", "final_error_m", "max_error_m", "verdict",
+    "case_id",
+    "setup",
+    "study",
+    "reference",
+    "fixed_point",
+    "terminal",
+    "horizon",
+    "model_mass",
+    "status",
+    "samples",
+    "last_logged_s",
+    "fallback_steps",
+    "first_fallback_s",
+    "vstar_increases",
+    "vstar_max_increase",
+    "lyapunov_violations",
+    "lyapunov_worst",
+    "final_error_m",
+    "max_error_m",
+    "verdict",
 )
 
 
@@ -86,7 +103,7 @@ class CaseRecord:
         """The reference's axis label in the case id, else its kind."""
         return self.spec.axes.get("reference", self.spec.reference.kind)
 
-    def same_setup(self, other: "CaseRecord", *, except_horizon: bool = False) -> bool:
+    def same_setup(self, other: CaseRecord, *, except_horizon: bool = False) -> bool:
         """Whether two cases simulate the same thing (ids, study, labels aside; optionally N)."""
         return _setup(self.spec, except_horizon) == _setup(other.spec, except_horizon)
 
@@ -110,7 +127,9 @@ def read_case(path: Path) -> CaseRecord:
     return CaseRecord(Path(path), spec, to_trajectory(log))
 
 
-def read_results(folder: Path, select: Callable[[str], bool] | None = None) -> tuple[list[CaseRecord], list[str]]:
+def read_results(
+    folder: Path, select: Callable[[str], bool] | None = None
+) -> tuple[list[CaseRecord], list[str]]:
     """The case logs (``*.mcap``) of one study folder, sorted by file name, and a message per log
     left out: unreadable, recording a case id other than its file name (figure names derive from the
     id), or not a case of the last run when the folder has its ``summary.csv`` (a log of a case since
@@ -218,8 +237,16 @@ def stability_row(record: CaseRecord) -> dict:
 def stability_table(records: list[CaseRecord]) -> list[dict]:
     """Rows for every MPC case that logged a V*, sorted by study, reference, terminal (``TERMINAL_ORDER``), N."""
     rows = [stability_row(r) for r in records if r.is_mpc and np.any(np.isfinite(r.trajectory.cost))]
-    return sorted(rows, key=lambda r: (r["study"], r["reference"], TERMINAL_ORDER.index(r["terminal"]),
-                                       r["horizon"], r["case_id"]))
+    return sorted(
+        rows,
+        key=lambda r: (
+            r["study"],
+            r["reference"],
+            TERMINAL_ORDER.index(r["terminal"]),
+            r["horizon"],
+            r["case_id"],
+        ),
+    )
 
 
 def verdict_counts(rows: list[dict]) -> dict[str, int]:
@@ -245,8 +272,11 @@ def to_markdown(rows: list[dict]) -> str:
     lines += ["| " + " | ".join(_cell(row[name]) for name in COLUMNS) + " |" for row in rows]
     lines += ["", "Verdicts (the first that applies):", ""]
     lines += [f"- **{name}**: {meaning}" for name, meaning in VERDICTS.items()]
-    lines += ["", "tol: the summary's Lyapunov tolerance (1e-6 x max(1, max_k V*)); the decrease is a "
-              "stability certificate only where fixed_point is yes."]
+    lines += [
+        "",
+        "tol: the summary's Lyapunov tolerance (1e-6 x max(1, max_k V*)); the decrease is a "
+        "stability certificate only where fixed_point is yes.",
+    ]
     return "\n".join(lines) + "\n"
 
 

@@ -47,21 +47,29 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
     """The summary row of one case (SPEC section 5 metrics; NaN where a metric does not apply)."""
     row = case_columns(case)
     row.update(status=trajectory.status, message=trajectory.message, samples=trajectory.samples)
-    row.update(metrics.tracking_rmse(trajectory.outputs, trajectory.reference) if trajectory.samples
-               else dict.fromkeys(("rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_norm"), np.nan))
+    row.update(
+        metrics.tracking_rmse(trajectory.outputs, trajectory.reference)
+        if trajectory.samples
+        else dict.fromkeys(("rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_norm"), np.nan)
+    )
     row.update(step_columns(case, trajectory))
     row["max_abs_u"] = float(np.max(np.abs(trajectory.input))) if trajectory.samples else np.nan
     row.update(reference_columns(case, trajectory))
     row["constraint_active_steps"] = int(np.sum(trajectory.active_constraints > 0))
     row["qp_steps"] = int(np.sum(trajectory.qp_solved))
     counts = Counter(trajectory.solver_status)
-    row["fallback_steps"] = sum(n for status, n in counts.items() if status not in USABLE_STEPS and status != NO_QP)
+    row["fallback_steps"] = sum(
+        n for status, n in counts.items() if status not in USABLE_STEPS and status != NO_QP
+    )
     row.update({f"n_{status}": counts.get(status, 0) for status in STEP_STATUSES})
     row.update(metrics.solve_time_percentiles(trajectory.solve_time_us))
     row.update(metrics.value_function_stats(trajectory.cost))
     scale = np.nanmax(np.abs(trajectory.cost)) if np.any(np.isfinite(trajectory.cost)) else 0.0
-    row.update(metrics.lyapunov_violations(trajectory.cost, trajectory.stage_cost,
-                                           LYAPUNOV_RELATIVE_TOLERANCE * max(scale, 1.0)))
+    row.update(
+        metrics.lyapunov_violations(
+            trajectory.cost, trajectory.stage_cost, LYAPUNOV_RELATIVE_TOLERANCE * max(scale, 1.0)
+        )
+    )
     return row
 
 
@@ -72,13 +80,24 @@ def reference_columns(case: CaseSpec, trajectory: Trajectory) -> dict:
     when the reference never asks too much; NaN without one)."""
     short = case.reference_shortfall()
     feasible = trajectory.time < (np.inf if short is None else short.first_s)
-    rmse = (metrics.tracking_rmse(trajectory.outputs[feasible], trajectory.reference[feasible])["rmse_norm"]
-            if feasible.any() else np.nan)
+    rmse = (
+        metrics.tracking_rmse(trajectory.outputs[feasible], trajectory.reference[feasible])["rmse_norm"]
+        if feasible.any()
+        else np.nan
+    )
     if short is None:
-        return {"reference_short_from_s": np.nan, "reference_short_of": "none", "reference_peak_thrust_g": np.nan,
-                "rmse_norm_feasible": rmse}
-    return {"reference_short_from_s": short.first_s, "reference_short_of": short.what,
-            "reference_peak_thrust_g": short.peak_g, "rmse_norm_feasible": rmse}
+        return {
+            "reference_short_from_s": np.nan,
+            "reference_short_of": "none",
+            "reference_peak_thrust_g": np.nan,
+            "rmse_norm_feasible": rmse,
+        }
+    return {
+        "reference_short_from_s": short.first_s,
+        "reference_short_of": short.what,
+        "reference_peak_thrust_g": short.peak_g,
+        "rmse_norm_feasible": rmse,
+    }
 
 
 def step_columns(case: CaseSpec, trajectory: Trajectory) -> dict:
@@ -101,7 +120,10 @@ def row_to_json(row: dict) -> str:
 
 def row_from_json(text: str) -> dict:
     """The row ``row_to_json`` wrote (null -> None)."""
-    return {key: float(value["float"]) if isinstance(value, dict) else value for key, value in json.loads(text).items()}
+    return {
+        key: float(value["float"]) if isinstance(value, dict) else value
+        for key, value in json.loads(text).items()
+    }
 
 
 def _plain(value):

@@ -21,7 +21,12 @@ from quadstudy.backends.base import (
 REGISTRY: dict[str, tuple[str, str, str, str]] = {
     "proxsuite": ("quadstudy.backends.proxsuite_", "ProxsuiteBackend", "proxsuite", "pip install proxsuite"),
     "cvxpy": ("quadstudy.backends.cvxpy_", "CvxpyBackend", "cvxpy", "pip install cvxpy clarabel"),
-    "daqp": ("quadstudy.backends.daqp_", "DaqpBackend", "daqp", "pip install '.[daqp]' in the quadstudy checkout"),
+    "daqp": (
+        "quadstudy.backends.daqp_",
+        "DaqpBackend",
+        "daqp",
+        "pip install '.[daqp]' in the quadstudy checkout",
+    ),
 }
 DEFAULT_BACKEND = "proxsuite"
 
@@ -47,6 +52,15 @@ def make_backend(name: str, structure: QPStructure, settings: dict | None = None
 
 
 __all__ = [
-    "STATUSES", "USABLE", "Backend", "BackendError", "QPResult", "QPStructure",
-    "REGISTRY", "DEFAULT_BACKEND", "available_backends", "backend_class", "make_backend",
+    "STATUSES",
+    "USABLE",
+    "Backend",
+    "BackendError",
+    "QPResult",
+    "QPStructure",
+    "REGISTRY",
+    "DEFAULT_BACKEND",
+    "available_backends",
+    "backend_class",
+    "make_backend",
 ]

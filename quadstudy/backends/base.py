@@ -78,7 +78,12 @@ class Backend(ABC):
 
     @abstractmethod
     def solve(
-        self, g: np.ndarray, lower: np.ndarray, upper: np.ndarray, lb: np.ndarray | None, ub: np.ndarray | None,
+        self,
+        g: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        lb: np.ndarray | None,
+        ub: np.ndarray | None,
         warm_start: tuple[np.ndarray, np.ndarray | None] | None = None,
     ) -> QPResult:
         """Solve with new vectors (shapes (n,), (m,), (m,), (n,), (n,)); lb/ub are None without box.

@@ -95,5 +95,9 @@ class CvxpyBackend(Backend):
         return QPResult(z, status, int(iterations), duals)
 
     def effective_settings(self) -> dict:
-        return {"solver": self.solver, "warm_start": self.warm_start, "polish_active_set": self.polish,
-                **self.settings}
+        return {
+            "solver": self.solver,
+            "warm_start": self.warm_start,
+            "polish_active_set": self.polish,
+            **self.settings,
+        }

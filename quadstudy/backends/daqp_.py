@@ -24,8 +24,17 @@ from quadstudy.backends.base import (
 )
 
 #: DAQP exit flags (https://darnstrom.github.io/daqp/parameters) -> shared statuses.
-STATUS_MAP = {1: OPTIMAL, 2: OPTIMAL, -1: INFEASIBLE, -2: SOLVER_ERROR, -3: INFEASIBLE, -4: MAX_ITER,
-              -5: SOLVER_ERROR, -6: SOLVER_ERROR, -7: MAX_ITER}
+STATUS_MAP = {
+    1: OPTIMAL,
+    2: OPTIMAL,
+    -1: INFEASIBLE,
+    -2: SOLVER_ERROR,
+    -3: INFEASIBLE,
+    -4: MAX_ITER,
+    -5: SOLVER_ERROR,
+    -6: SOLVER_ERROR,
+    -7: MAX_ITER,
+}
 #: SPEC section 2 (1e-9 or tighter): DAQP's default primal tolerance (1e-6) accepts rows violated by
 #: up to 1e-6; 1e-10 keeps the active set exact for these well-scaled rows.
 DEFAULT_SETTINGS = {"primal_tol": 1e-10, "iter_limit": 1000}
@@ -48,15 +57,21 @@ class DaqpBackend(Backend):
         size = self._simple + m
         self._upper, self._lower = np.zeros(size), np.zeros(size)
         self._sense, self._cold = np.zeros(size, dtype=np.int32), np.zeros(size, dtype=np.int32)
-        self._row_sense = self._sense[self._simple:]  # the general rows' part (the box rows start free)
+        self._row_sense = self._sense[self._simple :]  # the general rows' part (the box rows start free)
         self._model = daqp.Model()
         known = self._model.settings
         unknown = set(self.settings) - set(known)
         if unknown:
             raise BackendError(f"daqp has no setting(s) {sorted(unknown)}; known: {sorted(known)}")
         self._model.settings = {**known, **self.settings}
-        self._model.setup(np.array(structure.hessian), np.zeros(n), np.array(structure.constraints),
-                          self._upper.copy(), self._lower.copy(), self._sense.copy())
+        self._model.setup(
+            np.array(structure.hessian),
+            np.zeros(n),
+            np.array(structure.constraints),
+            self._upper.copy(),
+            self._lower.copy(),
+            self._sense.copy(),
+        )
 
     def solve(self, g, lower, upper, lb, ub, warm_start=None) -> QPResult:
         simple = self._simple

@@ -75,8 +75,9 @@ class ActiveSetPolish:
                 return self._solution(problem, active, point[0])
         return None
 
-    def warm_start(self, g, lower, upper, lb, ub, shifted: np.ndarray | None,
-                   repairs: int = WARM_START_REPAIRS) -> tuple[np.ndarray, np.ndarray] | None:
+    def warm_start(
+        self, g, lower, upper, lb, ub, shifted: np.ndarray | None, repairs: int = WARM_START_REPAIRS
+    ) -> tuple[np.ndarray, np.ndarray] | None:
         """(exact optimum, row multipliers (m,)) from the guess ``shifted``, then ``previous``, each
         tried as it is and then after up to ``repairs`` active-set moves; None when none verifies.
         A guess: row multipliers (m,) of the general rows (> 0: held at the upper bound, < 0: at the
@@ -117,8 +118,14 @@ class ActiveSetPolish:
         return z, self.previous
 
     def _problem(self, g, lower, upper, lb, ub) -> _Problem:
-        low, high = (np.concatenate([lower, lb]), np.concatenate([upper, ub])) if self.structure.box else (lower, upper)
-        free = dtrsv(self._cholesky, dtrsv(self._cholesky, -g, trans=1))  # R'R z0 = -g (dpotrs: 3x slower here)
+        low, high = (
+            (np.concatenate([lower, lb]), np.concatenate([upper, ub]))
+            if self.structure.box
+            else (lower, upper)
+        )
+        free = dtrsv(
+            self._cholesky, dtrsv(self._cholesky, -g, trans=1)
+        )  # R'R z0 = -g (dpotrs: 3x slower here)
         return _Problem(free, low, high, self.rows @ free)
 
     def _kkt_point(self, problem: _Problem, active: np.ndarray, upper_active: np.ndarray):
@@ -130,8 +137,13 @@ class ActiveSetPolish:
             return _NO_MULTIPLIERS, problem.free_rows
         schur_rows = self.schur.take(active, 0)
         bounds = np.where(upper_active, problem.high.take(active), problem.low.take(active))
-        _, multipliers, info = dposv(schur_rows.take(active, 1), problem.free_rows.take(active) - bounds,
-                                     lower=False, overwrite_a=True, overwrite_b=True)
+        _, multipliers, info = dposv(
+            schur_rows.take(active, 1),
+            problem.free_rows.take(active) - bounds,
+            lower=False,
+            overwrite_a=True,
+            overwrite_b=True,
+        )
         if info != 0 or not np.isfinite(multipliers).all():
             return None
         return multipliers, problem.free_rows - multipliers @ schur_rows  # symmetric: rows, not columns
@@ -187,7 +199,9 @@ def _feasible(problem: _Problem, row_values) -> bool:
 
 
 def _verified(problem, active, upper_active, multipliers, row_values) -> bool:
-    return bool(_right_sign(problem, active, upper_active, multipliers).all()) and _feasible(problem, row_values)
+    return bool(_right_sign(problem, active, upper_active, multipliers).all()) and _feasible(
+        problem, row_values
+    )
 
 
 def _repaired(problem: _Problem, active, upper_active, right_sign, row_values):
@@ -195,8 +209,9 @@ def _repaired(problem: _Problem, active, upper_active, right_sign, row_values):
     its scale) joins at the bound it crosses (one at a time: rows violated together are often
     dependent); None when that changes nothing."""
     keep, keep_upper = active[right_sign], upper_active[right_sign]
-    violation = np.maximum((row_values - problem.high) / problem.scale_high,
-                           (problem.low - row_values) / problem.scale_low)
+    violation = np.maximum(
+        (row_values - problem.high) / problem.scale_high, (problem.low - row_values) / problem.scale_low
+    )
     worst = int(violation.argmax())
     if violation[worst] <= CHECK_TOLERANCE:
         return None if len(keep) == len(active) else (keep, keep_upper)
@@ -208,5 +223,5 @@ def _repaired(problem: _Problem, active, upper_active, right_sign, row_values):
 def _inserted(values: np.ndarray, at: int, value) -> np.ndarray:
     """``values`` with ``value`` inserted before index ``at`` (np.insert costs ten times as much)."""
     out = np.empty(len(values) + 1, values.dtype)
-    out[:at], out[at], out[at + 1:] = values[:at], value, values[at:]
+    out[:at], out[at], out[at + 1 :] = values[:at], value, values[at:]
     return out

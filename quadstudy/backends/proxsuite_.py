@@ -45,8 +45,14 @@ STATUS_MAP = {
 #: iterations (seen on the paper's path at m = 2 kg, both condensings; cvxpy/Clarabel solves them),
 #: so the thresholds are tightened. The iteration caps bound the work on a QP that really is
 #: infeasible (it then ends as max_iter, and the controller falls back).
-DEFAULT_SETTINGS = {"eps_abs": 1e-9, "eps_rel": 0.0, "eps_primal_inf": 1e-12, "eps_dual_inf": 1e-12,
-                    "max_iter": 200, "max_iter_in": 50}
+DEFAULT_SETTINGS = {
+    "eps_abs": 1e-9,
+    "eps_rel": 0.0,
+    "eps_primal_inf": 1e-12,
+    "eps_dual_inf": 1e-12,
+    "max_iter": 200,
+    "max_iter_in": 50,
+}
 #: Our own settings (not ProxQP's): ``warm_start``: ``shifted`` (the controller's shifted plan and
 #: multipliers), ``previous`` (ProxQP's last result as it is), ``none`` (cold every solve);
 #: ``polish_active_set``: make the answer exact (see the module docstring); ``guess_active_set``:
@@ -69,7 +75,9 @@ def apply_settings(target, settings: dict) -> None:
             setattr(target, key, value)
         except TypeError:
             expected = type(getattr(target, key)).__name__
-            raise BackendError(f"proxsuite setting {key!r} must be of type {expected}, not {value!r}") from None
+            raise BackendError(
+                f"proxsuite setting {key!r} must be of type {expected}, not {value!r}"
+            ) from None
 
 
 class ProxsuiteBackend(Backend):
@@ -81,14 +89,18 @@ class ProxsuiteBackend(Backend):
         self.polish = bool(settings.pop("polish_active_set"))
         self.guess = bool(settings.pop("guess_active_set"))
         if self.warm_start not in WARM_START_MODES:
-            raise BackendError(f"proxsuite warm_start must be one of {WARM_START_MODES}, not {self.warm_start!r}")
+            raise BackendError(
+                f"proxsuite warm_start must be one of {WARM_START_MODES}, not {self.warm_start!r}"
+            )
         super().__init__(structure, settings)
         n, m = structure.n, structure.m
         self._qp = proxsuite.proxqp.dense.QP(n, 0, m, structure.box)
         apply_settings(self._qp.settings, self.settings)
         zeros_m = np.zeros(m)
         box = (np.full(n, -np.inf), np.full(n, np.inf)) if structure.box else ()
-        self._qp.init(structure.hessian, np.zeros(n), None, None, structure.constraints, zeros_m, zeros_m, *box)
+        self._qp.init(
+            structure.hessian, np.zeros(n), None, None, structure.constraints, zeros_m, zeros_m, *box
+        )
         self._cold_guess = self._qp.settings.initial_guess  # ProxQP's default for a cold solve
         self._polisher = ActiveSetPolish(structure) if self.polish or self.guess else None
         self._solved_once = False
@@ -121,7 +133,9 @@ class ProxsuiteBackend(Backend):
         qp = self._qp
         if self.warm_start == "shifted" and warm_start is not None and not self.structure.box:
             z, duals = warm_start
-            multipliers = np.zeros(self.structure.m) if duals is None else duals  # ProxQP: rows only, not the box
+            multipliers = (
+                np.zeros(self.structure.m) if duals is None else duals
+            )  # ProxQP: rows only, not the box
             qp.settings.initial_guess = _GUESS.WARM_START
             qp.solve(z, self._no_equalities, multipliers)
             return
@@ -133,5 +147,10 @@ class ProxsuiteBackend(Backend):
         self._solved_once = True
 
     def effective_settings(self) -> dict:
-        return {"solver": "ProxQP dense", "warm_start": self.warm_start, "polish_active_set": self.polish,
-                "guess_active_set": self.guess, **self.settings}
+        return {
+            "solver": "ProxQP dense",
+            "warm_start": self.warm_start,
+            "polish_active_set": self.polish,
+            "guess_active_set": self.guess,
+            **self.settings,
+        }

@@ -54,28 +54,47 @@ class SparseMPC:
         return np.concatenate([np.zeros(self.n_u * self.horizon), state_gradient])
 
 
-def sparse_mpc(a, b, stage_weight, terminal_weight, input_weight, horizon, input_bound, angle_bound,
-               angle_index) -> SparseMPC:
+def sparse_mpc(
+    a, b, stage_weight, terminal_weight, input_weight, horizon, input_bound, angle_bound, angle_index
+) -> SparseMPC:
     """The sparse QP of the module docstring. input_bound: |u_i| bound or None; angle_bound (3,) or None."""
     n_x, n_u = b.shape
     state_weights = [stage_weight] * (horizon - 1) + [terminal_weight]
-    hessian = sparse.block_diag([2.0 * input_weight] * horizon + [2.0 * w for w in state_weights], format="csc")
+    hessian = sparse.block_diag(
+        [2.0 * input_weight] * horizon + [2.0 * w for w in state_weights], format="csc"
+    )
     shift = sparse.kron(sparse.eye(horizon, k=-1), a)
-    dynamics = sparse.hstack([-sparse.kron(sparse.eye(horizon), b), sparse.eye(n_x * horizon) - shift], format="csc")
+    dynamics = sparse.hstack(
+        [-sparse.kron(sparse.eye(horizon), b), sparse.eye(n_x * horizon) - shift], format="csc"
+    )
     rows, bounds = [], []
     if input_bound is not None:
-        rows.append(sparse.hstack([sparse.eye(n_u * horizon), sparse.csc_matrix((n_u * horizon, n_x * horizon))]))
+        rows.append(
+            sparse.hstack([sparse.eye(n_u * horizon), sparse.csc_matrix((n_u * horizon, n_x * horizon))])
+        )
         bounds.append(np.full(n_u * horizon, float(input_bound)))
     input_rows = n_u * horizon if input_bound is not None else 0
     if angle_bound is not None:
         angle_columns = (np.arange(horizon)[:, None] * n_x + np.asarray(angle_index)).ravel()
-        select = sparse.csc_matrix((np.ones(3 * horizon), (np.arange(3 * horizon), angle_columns)),
-                                   shape=(3 * horizon, n_x * horizon))
+        select = sparse.csc_matrix(
+            (np.ones(3 * horizon), (np.arange(3 * horizon), angle_columns)),
+            shape=(3 * horizon, n_x * horizon),
+        )
         rows.append(sparse.hstack([sparse.csc_matrix((3 * horizon, n_u * horizon)), select]))
         bounds.append(np.tile(np.asarray(angle_bound, dtype=float), horizon))
     matrix = sparse.vstack(rows, format="csc") if rows else sparse.csc_matrix((0, (n_u + n_x) * horizon))
-    return SparseMPC(horizon, hessian, dynamics, matrix, np.concatenate(bounds) if bounds else np.zeros(0),
-                     np.stack(state_weights), input_rows, np.asarray(a), n_u, n_x)
+    return SparseMPC(
+        horizon,
+        hessian,
+        dynamics,
+        matrix,
+        np.concatenate(bounds) if bounds else np.zeros(0),
+        np.stack(state_weights),
+        input_rows,
+        np.asarray(a),
+        n_u,
+        n_x,
+    )
 
 
 class SparseProxsuite:
@@ -107,8 +126,9 @@ class SparseProxsuite:
         n_eq, n_in = data.dynamics.shape[0], data.rows.shape[0]
         self._solver = proxsuite.proxqp.sparse.QP(data.n, n_eq, n_in)
         apply_settings(self._solver.settings, settings)
-        self._solver.init(data.hessian, np.zeros(data.n), data.dynamics, np.zeros(n_eq), data.rows,
-                          -data.bound, data.bound)
+        self._solver.init(
+            data.hessian, np.zeros(data.n), data.dynamics, np.zeros(n_eq), data.rows, -data.bound, data.bound
+        )
         self._cold_guess = self._solver.settings.initial_guess
         self._polisher = ActiveSetPolish(qp.structure)
         self._k_bar = np.kron(np.eye(data.horizon), gain)  # v = U + Kbar (x_0..x_{N-1})
@@ -127,8 +147,11 @@ class SparseProxsuite:
         try:
             if self.warm and warm_start is not None:
                 solver.settings.initial_guess = self._warm_guess
-                solver.solve(self._primal(x, warm_start[0]), np.zeros(data.dynamics.shape[0]),
-                             self._row_multipliers(warm_start[1]))
+                solver.solve(
+                    self._primal(x, warm_start[0]),
+                    np.zeros(data.dynamics.shape[0]),
+                    self._row_multipliers(warm_start[1]),
+                )
             else:
                 solver.settings.initial_guess = self._cold_guess
                 solver.solve()
@@ -151,7 +174,7 @@ class SparseProxsuite:
     def _condensed(self, x, w):
         """z = U + Kbar (x_k, x_1, ..., x_{N-1}) of the sparse solution w."""
         n_u, n_x = self.data.n_u * self.data.horizon, self.data.n_x
-        starts = np.concatenate([x, w[n_u: n_u + n_x * (self.data.horizon - 1)]])
+        starts = np.concatenate([x, w[n_u : n_u + n_x * (self.data.horizon - 1)]])
         return w[:n_u] + self._k_bar @ starts
 
     def _row_multipliers(self, duals):
@@ -164,8 +187,14 @@ class SparseProxsuite:
         return duals
 
     def _condensed_duals(self, multipliers):
-        return multipliers[self.data.input_rows:].copy() if self._plain else multipliers.copy()
+        return multipliers[self.data.input_rows :].copy() if self._plain else multipliers.copy()
 
     def effective_settings(self) -> dict:
-        return {"solver": "ProxQP sparse", "formulation": "sparse", "warm_start": "shifted" if self.warm else "none",
-                "polish_active_set": self.polish, "guess_active_set": self.guess, **self.settings}
+        return {
+            "solver": "ProxQP sparse",
+            "formulation": "sparse",
+            "warm_start": "shifted" if self.warm else "none",
+            "polish_active_set": self.polish,
+            "guess_active_set": self.guess,
+            **self.settings,
+        }

@@ -62,21 +62,33 @@ class Cascade:
         self.spec, self.gravity, self.hover = spec, params.gravity, params.hover_thrust_per_rotor
         self.mixer = torque_mixer(model)
         if spec.input_bound == "hover":
-            raise ValueError("input_bound 'hover' is resolved by the case (study.resolution): build the PID from a CaseSpec")
+            raise ValueError(
+                "input_bound 'hover' is resolved by the case (study.resolution): build the PID from a CaseSpec"
+            )
         self.bound = spec.input_bound
 
     def input(self, x: np.ndarray, u_z: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
         """u (4,) N from the state x (12,), the altitude loop's per-rotor u_z (4,) and the target
         (14,): the reference state x_ref and its x, y acceleration (``targets``)."""
         spec = self.spec
-        (kp_xy, kd_xy), (kp_att, kd_att), (kp_yaw, kd_yaw) = spec.xy_gains, spec.attitude_gains, spec.yaw_gains
-        accel = (x_ref[ACCELERATION] + kp_xy * (x_ref[POSITION] - x[POSITION])
-                 + kd_xy * (x_ref[VELOCITY] - x[VELOCITY]))
+        (kp_xy, kd_xy), (kp_att, kd_att), (kp_yaw, kd_yaw) = (
+            spec.xy_gains,
+            spec.attitude_gains,
+            spec.yaw_gains,
+        )
+        accel = (
+            x_ref[ACCELERATION]
+            + kp_xy * (x_ref[POSITION] - x[POSITION])
+            + kd_xy * (x_ref[VELOCITY] - x[VELOCITY])
+        )
         wanted = np.clip([-accel[1] / self.gravity, accel[0] / self.gravity], -spec.max_tilt, spec.max_tilt)
         phi, theta, psi = x[ANGLES]
         p, q, r = x[RATES]
-        alpha = [kp_att * (wanted[0] - phi) - kd_att * p, kp_att * (wanted[1] - theta) - kd_att * q,
-                 kp_yaw * (x_ref[PSI] - psi) - kd_yaw * r]
+        alpha = [
+            kp_att * (wanted[0] - phi) - kd_att * p,
+            kp_att * (wanted[1] - theta) - kd_att * q,
+            kp_yaw * (x_ref[PSI] - psi) - kd_yaw * r,
+        ]
         tilt = max(np.cos(phi) * np.cos(theta), MIN_TILT_COSINE)
         collective, torque = (self.hover + u_z) / tilt - self.hover, self.mixer @ alpha
         if self.bound is None:

@@ -77,12 +77,23 @@ def study_folders(results: Path) -> list[Path]:
     results = Path(results)
     if any(results.glob("*.mcap")):
         return [results]
-    return sorted(p for p in results.iterdir() if p.is_dir() and any(p.glob("*.mcap"))) if results.is_dir() else []
+    return (
+        sorted(p for p in results.iterdir() if p.is_dir() and any(p.glob("*.mcap")))
+        if results.is_dir()
+        else []
+    )
 
 
-def plot_results(results: Path, out: Path | None = None, fmt: str = "png", *, only: Collection[str] | None = None,
-                 cases: str | None = None, jobs: int = 1,
-                 progress: Callable[[int, int], None] | None = None) -> list[PlotReport]:
+def plot_results(
+    results: Path,
+    out: Path | None = None,
+    fmt: str = "png",
+    *,
+    only: Collection[str] | None = None,
+    cases: str | None = None,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[PlotReport]:
     """Plot every study folder under ``results`` (see ``study_folders``).
 
     out: where figures go; default ``<study folder>/figures``. With a single study folder the
@@ -103,14 +114,16 @@ def plot_results(results: Path, out: Path | None = None, fmt: str = "png", *, on
         raise ValueError(f"--results: no *.mcap case logs in {results} or its sub-folders")
     reports, states = [], []
     for folder in folders:
-        target = folder / "figures" if out is None else Path(out) if len(folders) == 1 else Path(out) / folder.name
+        target = (
+            folder / "figures" if out is None else Path(out) if len(folders) == 1 else Path(out) / folder.name
+        )
         report, state = _read_folder(folder, target, fmt, cases, "stability" in only)
         reports.append(report)
         states.append(state)
     if cases is not None and not any(state.records for state in states):
         raise ValueError(f"--cases: no case log with samples matches {cases!r} in {results}")
     tasks = _tasks(states, only)
-    for task, (written, skipped) in zip(tasks, _execute(tasks, states, jobs, progress)):
+    for task, (written, skipped) in zip(tasks, _execute(tasks, states, jobs, progress), strict=False):
         reports[task.folder].written += written
         reports[task.folder].skipped += skipped
     return reports
@@ -122,8 +135,9 @@ def plot_folder(folder: Path, out_dir: Path, fmt: str = "png") -> PlotReport:
     return report
 
 
-def _read_folder(folder: Path, out_dir: Path, fmt: str, cases: str | None,
-                 with_stability: bool) -> tuple[PlotReport, _Folder]:
+def _read_folder(
+    folder: Path, out_dir: Path, fmt: str, cases: str | None, with_stability: bool
+) -> tuple[PlotReport, _Folder]:
     """Read the folder's logs once (those matching ``cases``); write the stability table."""
     select = None if cases is None else (lambda case_id: fnmatch.fnmatchcase(case_id, cases))
     records, problems = stability.read_results(folder, select=select)
@@ -131,7 +145,9 @@ def _read_folder(folder: Path, out_dir: Path, fmt: str, cases: str | None,
     usable = []
     for record in records:
         if record.trajectory.samples == 0:
-            report.skipped.append(f"{record.id}: no samples ({record.trajectory.status}: {record.trajectory.message})")
+            report.skipped.append(
+                f"{record.id}: no samples ({record.trajectory.status}: {record.trajectory.message})"
+            )
         else:
             usable.append(record)
     rows = stability.stability_table(usable) if with_stability else []
@@ -155,7 +171,9 @@ def _tasks(states: list[_Folder], only: Collection[str]) -> list[_Task]:
     return tasks
 
 
-def _execute(tasks: list[_Task], states: list[_Folder], jobs: int, progress) -> list[tuple[list[Path], list[str]]]:
+def _execute(
+    tasks: list[_Task], states: list[_Folder], jobs: int, progress
+) -> list[tuple[list[Path], list[str]]]:
     """Each task's (files written, skipped lines), in task order, drawn here or by ``jobs`` processes."""
     report = progress or (lambda done, total: None)
     report(0, len(tasks))
@@ -167,8 +185,9 @@ def _execute(tasks: list[_Task], states: list[_Folder], jobs: int, progress) -> 
             _stop_worker()
     methods = multiprocessing.get_all_start_methods()
     context = multiprocessing.get_context("fork" if "fork" in methods else None)
-    with ProcessPoolExecutor(min(jobs, len(tasks)), mp_context=context, initializer=_start_worker,
-                             initargs=(states,)) as pool:
+    with ProcessPoolExecutor(
+        min(jobs, len(tasks)), mp_context=context, initializer=_start_worker, initargs=(states,)
+    ) as pool:
         futures = [pool.submit(_draw, task) for task in tasks]
         done = []
         for i, future in enumerate(futures):
@@ -213,13 +232,15 @@ def _paper(entry, state: _Folder) -> tuple[list[Path], list[str]]:
         built = entry.build(state.records)
     except Missing as why:
         return [], [f"{', '.join(entry.names)}: {why}"]
-    return [_save(state, name, figure) for name, figure in zip(entry.names, built)], []
+    return [_save(state, name, figure) for name, figure in zip(entry.names, built, strict=False)], []
 
 
 def _case(record: CaseRecord, state: _Folder) -> list[Path]:
     base = f"{CASES_DIR}/{record.id}"
-    written = [_save(state, f"{base}_tracking", figures.tracking_figure(record)),
-               _save(state, f"{base}_inputs", figures.inputs_figure([record], title=f"{record.id}: inputs"))]
+    written = [
+        _save(state, f"{base}_tracking", figures.tracking_figure(record)),
+        _save(state, f"{base}_inputs", figures.inputs_figure([record], title=f"{record.id}: inputs")),
+    ]
     if figures.moves_in_plane(record):
         written.append(_save(state, f"{base}_xy", figures.xy_figure(record)))
     if record.is_mpc and np.any(np.isfinite(record.trajectory.cost)):

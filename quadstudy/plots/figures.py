@@ -43,7 +43,9 @@ from quadstudy.study.case import CaseSpec
 
 OUTPUT_INDEX = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 WIDTH = 7.5
-TITLE_Y = 1.0  # axes titles at a fixed height: matplotlib's automatic one measures every tick label at each draw
+TITLE_Y = (
+    1.0  # axes titles at a fixed height: matplotlib's automatic one measures every tick label at each draw
+)
 ROW_HEIGHT = 1.9
 
 
@@ -93,27 +95,48 @@ def _diverged_note(record: CaseRecord) -> str:
     return f" ({status} after t = {record.trajectory.time[-1]:.1f} s)"
 
 
-def _series(ax: Axes, record: CaseRecord, values: np.ndarray, label: str, t_max: float | None = None,
-            note: bool = True, **style):
+def _series(
+    ax: Axes,
+    record: CaseRecord,
+    values: np.ndarray,
+    label: str,
+    t_max: float | None = None,
+    note: bool = True,
+    **style,
+):
     """Plot one logged series against the sample times (up to ``t_max``); mark a divergence (and
     say so in the label when ``note``)."""
     time = record.trajectory.time
     keep = slice(None) if t_max is None else time <= t_max + 1e-9
-    (line,) = ax.plot(time[keep], values[keep], label=label + (_diverged_note(record) if note else ""), **style)
+    (line,) = ax.plot(
+        time[keep], values[keep], label=label + (_diverged_note(record) if note else ""), **style
+    )
     if record.trajectory.status in STOPPED_STATUSES and t_max is None and len(time):
         ax.plot(time[-1:], values[-1:], **DIVERGED_MARKER)
     return line
 
 
-def _reference(ax: Axes, record: CaseRecord, column: int, t_max: float | None = None, label: str = "reference"):
+def _reference(
+    ax: Axes, record: CaseRecord, column: int, t_max: float | None = None, label: str = "reference"
+):
     time = record.trajectory.time
     keep = slice(None) if t_max is None else time <= t_max + 1e-9
-    return ax.plot(time[keep], record.trajectory.reference[keep, column], label=label, zorder=4, **REFERENCE)[0]
+    return ax.plot(time[keep], record.trajectory.reference[keep, column], label=label, zorder=4, **REFERENCE)[
+        0
+    ]
 
 
-def _time_rows(rows: int, height: float = ROW_HEIGHT, width: float = WIDTH, *, title_lines: int = 1,
-               right: float = 0.3, bottom: float = 0.5, gap: float = 0.45,
-               row_title_lines: int = 1) -> tuple[Figure, list[Axes]]:
+def _time_rows(
+    rows: int,
+    height: float = ROW_HEIGHT,
+    width: float = WIDTH,
+    *,
+    title_lines: int = 1,
+    right: float = 0.3,
+    bottom: float = 0.5,
+    gap: float = 0.45,
+    row_title_lines: int = 1,
+) -> tuple[Figure, list[Axes]]:
     """``rows`` axes sharing the time axis, placed by ``fixed_layout`` (margins in inches; room
     above the first row for the figure's title and the row's own title of ``row_title_lines``)."""
     top = 0.2 + 0.2 * title_lines + 0.16 * row_title_lines
@@ -161,10 +184,16 @@ def _shared_legend(figure: Figure, axes: list[Axes], columns: int = 3) -> None:
     (``legend_rows``) leaves it the room."""
     entries: dict[str, object] = {}
     for ax in axes:
-        for handle, label in zip(*ax.get_legend_handles_labels()):
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=False):
             entries.setdefault(label, handle)
-    figure.legend(list(entries.values()), list(entries), loc="lower center", bbox_to_anchor=(0.5, 0.0),
-                  ncol=min(len(entries), columns), frameon=False)
+    figure.legend(
+        list(entries.values()),
+        list(entries),
+        loc="lower center",
+        bbox_to_anchor=(0.5, 0.0),
+        ncol=min(len(entries), columns),
+        frameon=False,
+    )
 
 
 def _legend_bottom(labels: int, columns: int = 3) -> float:
@@ -190,14 +219,33 @@ def _mark_step(ax: Axes, record: CaseRecord, column: int) -> bool:
     low, high = metrics.rise_interval(traj.time, y, y_initial=start)
     band = metrics.SETTLING_THRESHOLD * abs(y[-1] - start)
     levels = "-".join(f"{100 * level:g}" for level in metrics.RISE_LIMITS)
-    ax.axvspan(low, high, color="tab:green", alpha=0.15, linewidth=0,
-               label=f"rise {levels} %: {info.rise_time_s:.3f} s")
-    ax.axhspan(y[-1] - band, y[-1] + band, color="tab:purple", alpha=0.12, linewidth=0,
-               label=f"±{100 * metrics.SETTLING_THRESHOLD:g} % band, settled at {info.settling_time_s:.3f} s")
+    ax.axvspan(
+        low,
+        high,
+        color="tab:green",
+        alpha=0.15,
+        linewidth=0,
+        label=f"rise {levels} %: {info.rise_time_s:.3f} s",
+    )
+    ax.axhspan(
+        y[-1] - band,
+        y[-1] + band,
+        color="tab:purple",
+        alpha=0.12,
+        linewidth=0,
+        label=f"±{100 * metrics.SETTLING_THRESHOLD:g} % band, settled at {info.settling_time_s:.3f} s",
+    )
     ax.axvline(info.settling_time_s, color="tab:purple", linestyle=":", linewidth=1.0)
     k = int(np.argmax(np.abs(y)))
-    ax.plot(traj.time[k:k + 1], y[k:k + 1], "v", color="tab:red", markersize=6, zorder=5,
-            label=f"peak {info.peak:.4g} at {info.peak_time_s:.2f} s, overshoot {info.overshoot_pct:.2f} %")
+    ax.plot(
+        traj.time[k : k + 1],
+        y[k : k + 1],
+        "v",
+        color="tab:red",
+        markersize=6,
+        zorder=5,
+        label=f"peak {info.peak:.4g} at {info.peak_time_s:.2f} s, overshoot {info.overshoot_pct:.2f} %",
+    )
     return True
 
 
@@ -216,8 +264,10 @@ def tracking_figure(record: CaseRecord, outputs=OUTPUT_NAMES, title: str | None 
     step_axis = record.spec.reference.axis if record.spec.reference.kind == "step" else None
     acting = bool(np.any(traj.disturbance != 0.0))
     labels = 2 + acting + (3 if step_axis in outputs else 0)
-    figure, axes = _time_rows(len(outputs), title_lines=_title_lines(title, [record]), bottom=_legend_bottom(labels))
-    for ax, name in zip(axes, outputs):
+    figure, axes = _time_rows(
+        len(outputs), title_lines=_title_lines(title, [record]), bottom=_legend_bottom(labels)
+    )
+    for ax, name in zip(axes, outputs, strict=False):
         column = OUTPUT_INDEX[name]
         _series(ax, record, traj.outputs[:, column], case_label(record), color=SERIES_COLORS[0])
         _reference(ax, record, column)
@@ -245,14 +295,27 @@ def inputs_figure(records: list[CaseRecord], title: str | None = None) -> Figure
     """
     title = title or "Inputs"
     notes = [_input_notes(record) for record in records]
-    figure, axes = _time_rows(len(records), height=2.1, title_lines=_title_lines(title, records), right=1.9,
-                              gap=0.35 + 0.16 * max(len(n) for n in notes), row_title_lines=len(notes[0]))
-    for ax, record, lines in zip(axes, records, notes):
+    figure, axes = _time_rows(
+        len(records),
+        height=2.1,
+        title_lines=_title_lines(title, records),
+        right=1.9,
+        gap=0.35 + 0.16 * max(len(n) for n in notes),
+        row_title_lines=len(notes[0]),
+    )
+    for ax, record, lines in zip(axes, records, notes, strict=False):
         u, spec = record.trajectory.input, record.spec
         held = _held(record)
-        for group, color in zip(_matching_columns(u), SERIES_COLORS):
-            _series(ax, record, u[:, group[0]], _group_label(u, group), note=False,
-                    drawstyle="steps-post" if held else "default", color=color)
+        for group, color in zip(_matching_columns(u), SERIES_COLORS, strict=False):
+            _series(
+                ax,
+                record,
+                u[:, group[0]],
+                _group_label(u, group),
+                note=False,
+                drawstyle="steps-post" if held else "default",
+                color=color,
+            )
         bound, _ = input_bound(spec)
         if bound is not None:
             ax.axhline(bound, label=f"bound ±{bound:.4g} N", **BOUND)
@@ -288,8 +351,11 @@ def _kick_note(record: CaseRecord) -> str:
         return ""
     k = int(np.argmax(np.abs(kicks)))
     count = np.count_nonzero(kicks)
-    what = f"derivative kicks (impulses, not drawn) at {count} samples, largest" if count > 1 else \
-        "derivative kick (an impulse, not drawn) of"
+    what = (
+        f"derivative kicks (impulses, not drawn) at {count} samples, largest"
+        if count > 1
+        else "derivative kick (an impulse, not drawn) of"
+    )
     return f"{what} K_d Δr = {kicks[k]:.3g} N s per rotor at t = {record.trajectory.time[k]:.1f} s"
 
 
@@ -336,8 +402,14 @@ def _vstar_panel(ax: Axes, lines: list[tuple[CaseRecord, str, str]]) -> None:
         traj = record.trajectory
         increases = vstar_increase_steps(traj.cost)
         fallback = fallback_steps(traj)
-        ax.plot(traj.time[fallback], _last_finite(traj.cost)[fallback], "o", markerfacecolor="none", color=color,
-                markersize=5)
+        ax.plot(
+            traj.time[fallback],
+            _last_finite(traj.cost)[fallback],
+            "o",
+            markerfacecolor="none",
+            color=color,
+            markersize=5,
+        )
         verdict = stability_row(record)["verdict"]
         verdict = "" if verdict == "diverged" else f", {verdict}"  # _series says "diverged after ..."
         circles = f", {fallback.size} ○" if fallback.size else ""
@@ -349,7 +421,9 @@ def _vstar_panel(ax: Axes, lines: list[tuple[CaseRecord, str, str]]) -> None:
 
 
 @styled
-def vstar_figure(panels: dict[str, list[tuple[CaseRecord, str, str]]], title: str, columns: int = 1) -> Figure:
+def vstar_figure(
+    panels: dict[str, list[tuple[CaseRecord, str, str]]], title: str, columns: int = 1
+) -> Figure:
     """V*(k) over time: one panel per entry of ``panels`` (title -> [(record, label, colour)]),
     laid out in ``columns``; a triangle marks every k where V* rose above V*(k-1)."""
     rows = -(-len(panels) // columns)
@@ -358,12 +432,12 @@ def vstar_figure(panels: dict[str, list[tuple[CaseRecord, str, str]]], title: st
     axes = figure.subplots(rows, columns, squeeze=False, sharex=True)
     if single:
         fixed_layout(figure, 1, top=0.25 + 0.2 * (title.count("\n") + 1) + 0.25)
-    for ax, (panel_title, lines) in zip(axes.flat, panels.items()):
+    for ax, (panel_title, lines) in zip(axes.flat, panels.items(), strict=False):
         _vstar_panel(ax, lines)
         ax.set_title(panel_title, loc="left", y=TITLE_Y)
     for ax in axes[-1]:
         ax.set_xlabel(TIME_LABEL)
-    for ax in list(axes.flat)[len(panels):]:
+    for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
     figure.suptitle(title)
     return figure
@@ -372,8 +446,10 @@ def vstar_figure(panels: dict[str, list[tuple[CaseRecord, str, str]]], title: st
 def case_vstar_figure(record: CaseRecord) -> Figure:
     """One MPC case's V*(k)."""
     panel = f"reference: {reference_description(record)}"
-    figure = vstar_figure({panel: [(record, case_label(record), SERIES_COLORS[0])]},
-                          f"{record.id}: optimal cost V*(k)\n{VSTAR_MARKERS}")
+    figure = vstar_figure(
+        {panel: [(record, case_label(record), SERIES_COLORS[0])]},
+        f"{record.id}: optimal cost V*(k)\n{VSTAR_MARKERS}",
+    )
     _shade_disturbance(figure.axes, record)
     return figure
 
@@ -446,18 +522,27 @@ def disturbance_figure(records: list[CaseRecord], title: str) -> Figure:
     for column, record in enumerate(records):
         traj, axes = record.trajectory, grid[:, column]
         acting = np.any(traj.disturbance != 0.0, axis=1)
-        for ax, name in zip(axes[:3], "xyz"):
+        for ax, name in zip(axes[:3], "xyz", strict=False):
             _series(ax, record, traj.outputs[:, OUTPUT_INDEX[name]], "position", color=SERIES_COLORS[0])
             _reference(ax, record, OUTPUT_INDEX[name])
             ax.set_ylabel(AXIS_LABELS[name])
         for i, name in enumerate(FORCE_NAMES):
-            _series(axes[3], record, traj.disturbance[:, i], name, drawstyle="steps-post", color=SERIES_COLORS[i + 2])
+            _series(
+                axes[3],
+                record,
+                traj.disturbance[:, i],
+                name,
+                drawstyle="steps-post",
+                color=SERIES_COLORS[i + 2],
+            )
         axes[3].set_ylabel("force (N)")
         axes[3].set_xlabel(TIME_LABEL)
         for ax in axes:
             _shade(ax, traj.time, acting, label="force acting" if ax is axes[3] else None)
         forces = "; ".join(_describe_force(force) for force in record.spec.disturbances) or "no force"
-        axes[0].set_title(f"{record.spec.axes.get('disturbance', record.id)}: {forces}", loc="left", fontsize=9)
+        axes[0].set_title(
+            f"{record.spec.axes.get('disturbance', record.id)}: {forces}", loc="left", fontsize=9
+        )
     for ax in grid[:3, 0]:
         _min_span(ax)
     _legend(grid[0, -1])
@@ -491,11 +576,18 @@ def horizon_sweep_figure(records: list[CaseRecord], title: str, t_max: float | N
     styles = _horizon_styles([r.horizon for r in records])
     studies = [r.spec.study for r in records]
     study = max(studies, key=studies.count)
-    for ax, name in zip(axes, "xyz"):
+    for ax, name in zip(axes, "xyz", strict=False):
         for record in records:
             label = f"N = {record.horizon}" + ("" if record.spec.study == study else f" ({record.id})")
-            _series(ax, record, record.trajectory.outputs[:, OUTPUT_INDEX[name]], label,
-                    t_max=t_max, linewidth=1.3, **styles[record.horizon])
+            _series(
+                ax,
+                record,
+                record.trajectory.outputs[:, OUTPUT_INDEX[name]],
+                label,
+                t_max=t_max,
+                linewidth=1.3,
+                **styles[record.horizon],
+            )
         _reference(ax, records[0], OUTPUT_INDEX[name], t_max=t_max)
         ax.set_ylabel(AXIS_LABELS[name])
     for ax in axes[:2]:
@@ -509,28 +601,51 @@ def horizon_sweep_figure(records: list[CaseRecord], title: str, t_max: float | N
 
 def _horizon_styles(horizons: list[int]) -> dict[int, dict]:
     """A qualitative colour and, alternately, a solid or dash-dot line per N (neighbours differ in both)."""
-    palette = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink",
-               "tab:olive", "tab:cyan", "tab:gray")
+    palette = (
+        "tab:blue",
+        "tab:orange",
+        "tab:green",
+        "tab:red",
+        "tab:purple",
+        "tab:brown",
+        "tab:pink",
+        "tab:olive",
+        "tab:cyan",
+        "tab:gray",
+    )
     ordered = sorted(set(horizons))
-    return {n: {"color": palette[i % len(palette)], "linestyle": "-" if i % 2 == 0 else "-."}
-            for i, n in enumerate(ordered)}
+    return {
+        n: {"color": palette[i % len(palette)], "linestyle": "-" if i % 2 == 0 else "-."}
+        for i, n in enumerate(ordered)
+    }
 
 
 def _rmse_panel(ax: Axes, records: list[CaseRecord], t_max: float | None) -> None:
     """RMSE (m) of x, y, z and of the position error norm against N, over t <= t_max."""
     horizons = [r.horizon for r in records]
     window = [r.trajectory.time <= t_max + 1e-9 if t_max is not None else slice(None) for r in records]
-    flown = [(r.trajectory.outputs[keep, :3], r.trajectory.reference[keep, :3]) for r, keep in zip(records, window)]
+    flown = [
+        (r.trajectory.outputs[keep, :3], r.trajectory.reference[keep, :3]) for r, keep in zip(records, window, strict=False)
+    ]
     diverged = np.array([r.trajectory.status in STOPPED_STATUSES for r in records])
     series = {name: [metrics.rmse(y[:, i], ref[:, i]) for y, ref in flown] for i, name in enumerate("xyz")}
     series["position"] = [float(np.sqrt(np.mean(np.sum((y - ref) ** 2, axis=1)))) for y, ref in flown]
-    for (name, values), color in zip(series.items(), SERIES_COLORS):
+    for (name, values), color in zip(series.items(), SERIES_COLORS, strict=False):
         values = np.array(values)
-        style = {"color": "black" if name == "position" else color, "linewidth": 1.8 if name == "position" else 1.1}
+        style = {
+            "color": "black" if name == "position" else color,
+            "linewidth": 1.8 if name == "position" else 1.1,
+        }
         ax.plot(horizons, values, "-", label=f"RMSE {name}", **style)
         ax.plot(np.array(horizons)[~diverged], values[~diverged], "o", markersize=4, color=style["color"])
-        ax.plot(np.array(horizons)[diverged], values[diverged], "o", markersize=5, markerfacecolor="none",
-                color=style["color"])
+        ax.plot(
+            np.array(horizons)[diverged],
+            values[diverged],
+            "o",
+            markersize=5,
+            markerfacecolor="none",
+            color=style["color"],
+        )
     ax.set_xticks(sorted(set(horizons)))
     ax.set_xlabel("horizon N")
     ax.set_ylabel("RMSE (m)")
@@ -554,10 +669,19 @@ def stability_overview_figure(rows: list[dict], title: str) -> Figure:
         extra = [f"○ {row['fallback_steps']}"] if row["fallback_steps"] else []
         if row["status"] in STOPPED_STATUSES:
             extra.append(f"≤ {row['last_logged_s']:.1f} s")
-        lines = [f"{row['vstar_increases']} / {row['lyapunov_violations']}"] + ([", ".join(extra)] if extra else [])
+        lines = [f"{row['vstar_increases']} / {row['lyapunov_violations']}"] + (
+            [", ".join(extra)] if extra else []
+        )
         text = "\n".join(lines)
-        ax.text(j, i, text, ha="center", va="center", fontsize=7.5,
-                color="white" if row["verdict"] in STOPPED_STATUSES else "black")
+        ax.text(
+            j,
+            i,
+            text,
+            ha="center",
+            va="center",
+            fontsize=7.5,
+            color="white" if row["verdict"] in STOPPED_STATUSES else "black",
+        )
     ax.set_xlim(-0.5, len(horizons) - 0.5)
     ax.set_ylim(len(setups) - 0.5, -0.5)
     ax.set_xticks(range(len(horizons)), [f"N = {n}" for n in horizons])
@@ -567,11 +691,17 @@ def stability_overview_figure(rows: list[dict], title: str) -> Figure:
     ax.tick_params(length=0)
     for side in ("left", "bottom"):
         ax.spines[side].set_visible(False)
-    ax.set_xlabel("horizon N. Cell: steps where V* increased / Lyapunov decrease violations;\n"
-                  "○ steps where the QP had no solution; ≤ t: diverged after the sample at t")
+    ax.set_xlabel(
+        "horizon N. Cell: steps where V* increased / Lyapunov decrease violations;\n"
+        "○ steps where the QP had no solution; ≤ t: diverged after the sample at t"
+    )
     present = [verdict for verdict in VERDICT_COLORS if any(row["verdict"] == verdict for row in rows)]
-    ax.legend(handles=[Patch(color=VERDICT_COLORS[v], label=v) for v in present], loc="upper left",
-              bbox_to_anchor=(1.01, 1.0), title="verdict")
+    ax.legend(
+        handles=[Patch(color=VERDICT_COLORS[v], label=v) for v in present],
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        title="verdict",
+    )
     figure.suptitle(title)
     return figure
 
@@ -589,11 +719,15 @@ def terminal_lines(records: list[CaseRecord]) -> list[tuple[CaseRecord, str, str
     """(record, "P = ...", colour) for V* panels that compare terminal costs, in DARE, stage, none order."""
     order = list(TERMINAL_LABELS)
     records = sorted(records, key=lambda r: order.index(r.spec.controller.terminal))
-    return [(r, TERMINAL_LABELS[r.spec.controller.terminal], TERMINAL_COLORS[r.spec.controller.terminal])
-            for r in records]
+    return [
+        (r, TERMINAL_LABELS[r.spec.controller.terminal], TERMINAL_COLORS[r.spec.controller.terminal])
+        for r in records
+    ]
 
 
 def horizon_lines(records: list[CaseRecord]) -> list[tuple[CaseRecord, str, str]]:
     """(record, "N = n", colour) for V* panels that compare horizons."""
-    return [(r, f"N = {r.horizon}", HORIZON_COLORS.get(r.horizon, SERIES_COLORS[r.horizon % 7]))
-            for r in sorted(records, key=lambda r: r.horizon)]
+    return [
+        (r, f"N = {r.horizon}", HORIZON_COLORS.get(r.horizon, SERIES_COLORS[r.horizon % 7]))
+        for r in sorted(records, key=lambda r: r.horizon)
+    ]

@@ -40,7 +40,13 @@ RC = {
 #: The reference is always black and dashed; input bounds red and dotted.
 REFERENCE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
 BOUND = {"color": "tab:red", "linestyle": ":", "linewidth": 1.3}
-DIVERGED_MARKER = {"marker": "X", "markersize": 8, "color": "tab:red", "linestyle": "none", "zorder": 6}  # above legends (5)
+DIVERGED_MARKER = {
+    "marker": "X",
+    "markersize": 8,
+    "color": "tab:red",
+    "linestyle": "none",
+    "zorder": 6,
+}  # above legends (5)
 TERMINAL_COLORS = {"dare": "tab:blue", "stage": "tab:orange", "none": "tab:green"}
 HORIZON_COLORS = {3: "tab:red", 4: "tab:purple", 10: "tab:gray"}
 SERIES_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
@@ -100,15 +106,28 @@ def new_figure(width: float, height: float, fixed: bool = False) -> Figure:
     return figure
 
 
-def fixed_layout(figure: Figure, rows: int, *, left: float = 0.95, right: float = 0.3, top: float = 0.55,
-                 bottom: float = 0.5, gap: float = 0.45) -> None:
+def fixed_layout(
+    figure: Figure,
+    rows: int,
+    *,
+    left: float = 0.95,
+    right: float = 0.3,
+    top: float = 0.55,
+    bottom: float = 0.5,
+    gap: float = 0.45,
+) -> None:
     """Margins and the gap between ``rows`` stacked axes, in inches, without a layout engine: a
     constrained layout draws a figure twice when it is saved, which doubled the cost of the
     per-case figures."""
     width, height = figure.get_size_inches()
     axes_height = (height - top - bottom - gap * (rows - 1)) / rows
-    figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height,
-                           top=1 - top / height, hspace=gap / axes_height)
+    figure.subplots_adjust(
+        left=left / width,
+        right=1 - right / width,
+        bottom=bottom / height,
+        top=1 - top / height,
+        hspace=gap / axes_height,
+    )
 
 
 #: zlib level of PNG files: 1 encodes several times faster than Pillow's default 6, files ~1.3x larger.

@@ -32,7 +32,7 @@ FORMATS = (*TEXT_FORMATS, "html")
 PROFILE_DESCRIPTIONS = {
     "paper": "Table 1 exactly as printed: m = 20 kg for every case.",
     "paper_match": "Table 1, except that the MPC cases use m = 2 kg (model and plant); the PID cases keep "
-                   "m = 20 kg. Under this reading the paper's MPC numbers of Tables 2-3 are approached.",
+    "m = 20 kg. Under this reading the paper's MPC numbers of Tables 2-3 are approached.",
 }
 
 
@@ -90,8 +90,16 @@ def _study_frames(results: ProfileResults, request: TableRequest) -> tuple[list[
     for study, cases in results.cases.groupby("study", sort=False):
         try:
             if request.pivot is not None:
-                built.append(frames.pivot_frame(cases, str(study), results.profile, *parse_pivot(request.pivot),
-                                                request.metric, request.stat))
+                built.append(
+                    frames.pivot_frame(
+                        cases,
+                        str(study),
+                        results.profile,
+                        *parse_pivot(request.pivot),
+                        request.metric,
+                        request.stat,
+                    )
+                )
             if request.compare is not None:
                 built.append(frames.compare_frame(cases, str(study), results.profile, request.compare))
             if not request.only_study_tables:
@@ -104,8 +112,9 @@ def _study_frames(results: ProfileResults, request: TableRequest) -> tuple[list[
 def profile_report(results: ProfileResults, request: TableRequest = TableRequest()) -> ProfileReport:
     built, skipped = _study_frames(results, request)
     tables = [] if request.only_study_tables else paper_tables(results)
-    return ProfileReport(results.profile, results.sources, len(results.cases), results.notes, tables, built,
-                         skipped)
+    return ProfileReport(
+        results.profile, results.sources, len(results.cases), results.notes, tables, built, skipped
+    )
 
 
 def build_report(results_root: Path, request: TableRequest = TableRequest()) -> list[ProfileReport]:
@@ -114,12 +123,25 @@ def build_report(results_root: Path, request: TableRequest = TableRequest()) -> 
     pivot or comparison that no study can give (one line per study saying why)."""
     collected = collect(Path(results_root))
     if request.pivot is not None and request.metric is not None:
-        check_metric_known([results.cases for results in collected], request.metric)  # said once, not per study
+        check_metric_known(
+            [results.cases for results in collected], request.metric
+        )  # said once, not per study
     reports = [profile_report(results, request) for results in collected]
     if request.only_study_tables and not any(report.study_tables for report in reports):
         raise ReportError(list(dict.fromkeys(line for report in reports for line in report.skipped)))
     return reports
 
 
-__all__ = ["FORMATS", "Cell", "FrameTable", "ProfileReport", "ReportError", "Table", "TableRequest", "build_report",
-           "profile_report", "render", "study_table"]
+__all__ = [
+    "FORMATS",
+    "Cell",
+    "FrameTable",
+    "ProfileReport",
+    "ReportError",
+    "Table",
+    "TableRequest",
+    "build_report",
+    "profile_report",
+    "render",
+    "study_table",
+]

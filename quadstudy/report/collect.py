@@ -26,8 +26,10 @@ SOURCE = "source"  # added column: the folder holding the row's summary.csv and 
 #: Columns every summary row has: what the report groups by.
 REQUIRED_COLUMNS = ("case_id", "profile")
 #: The summary's naming scheme for number columns (metrics, counts, sizes): prefixes and suffixes.
-NUMBER_PREFIXES, NUMBER_SUFFIXES = ("rmse_", "n_", "solve_time_"), ("_s", "_pct", "_us", "_steps", "_increases",
-                                                                   "_violations", "_worst", "_increase")
+NUMBER_PREFIXES, NUMBER_SUFFIXES = (
+    ("rmse_", "n_", "solve_time_"),
+    ("_s", "_pct", "_us", "_steps", "_increases", "_violations", "_worst", "_increase"),
+)
 NUMBER_COLUMNS = ("samples", "horizon", "mass", "model_mass", "seed", "max_abs_u")
 
 
@@ -87,11 +89,14 @@ def collect(root: Path) -> list[ProfileResults]:
     Raises ``ReportError`` when ``root`` holds no summary at all.
     """
     root = Path(root)
-    paths = [root / SUMMARY_FILE] if (root / SUMMARY_FILE).is_file() else sorted(root.glob(f"*/{SUMMARY_FILE}"))
+    paths = (
+        [root / SUMMARY_FILE] if (root / SUMMARY_FILE).is_file() else sorted(root.glob(f"*/{SUMMARY_FILE}"))
+    )
     if not paths:
         where = "does not exist" if not root.is_dir() else f"holds no {SUMMARY_FILE} nor */{SUMMARY_FILE}"
-        raise ReportError([f"{root}: {where}; run `quadstudy run {study_argument('paper')}` first "
-                           f"(or give --results DIR)"])
+        raise ReportError(
+            [f"{root}: {where}; run `quadstudy run {study_argument('paper')}` first (or give --results DIR)"]
+        )
     frames = [_read_summary(path) for path in paths]
     rows = pd.concat(frames, ignore_index=True)
     present = set(rows["profile"])
@@ -112,11 +117,15 @@ def _read_summary(path: Path) -> pd.DataFrame:
     missing = [column for column in REQUIRED_COLUMNS if column not in frame]
     if missing:
         raise ReportError(f"{path}: no {', '.join(missing)} column; not a {SUMMARY_FILE} of quadstudy run")
-    for column in (c for c in frame.columns if _is_number_column(c) and not pd.api.types.is_numeric_dtype(frame[c])):
+    for column in (
+        c for c in frame.columns if _is_number_column(c) and not pd.api.types.is_numeric_dtype(frame[c])
+    ):
         text = frame[column][pd.to_numeric(frame[column], errors="coerce").isna() & frame[column].notna()]
         if len(text):
-            raise ReportError(f"{path}: column {column}, row {text.index[0] + 2}: {str(text.iloc[0])[:40]!r} "
-                              "is not a number")
+            raise ReportError(
+                f"{path}: column {column}, row {text.index[0] + 2}: {str(text.iloc[0])[:40]!r} "
+                "is not a number"
+            )
     frame[SOURCE] = str(path.parent)
     frame["_mtime"] = path.stat().st_mtime_ns
     return frame
@@ -127,7 +136,8 @@ def _profile(profile: str, rows: pd.DataFrame, root: Path) -> ProfileResults:
     rows = rows.sort_values("_mtime", kind="stable")
     notes = [
         f"{case_id}: found in {len(group)} folders ({', '.join(group[SOURCE])}); using {group[SOURCE].iloc[-1]}"
-        for case_id, group in rows.groupby("case_id", sort=True) if len(group) > 1
+        for case_id, group in rows.groupby("case_id", sort=True)
+        if len(group) > 1
     ]
     latest = rows.drop_duplicates("case_id", keep="last").sort_index().drop(columns="_mtime")
     sources = [Path(source) for source in dict.fromkeys(latest[SOURCE])]

@@ -55,8 +55,13 @@ def _axis_text(value) -> str:
 
 def _axis_columns(grid: pd.DataFrame, count: int) -> pd.DataFrame:
     """``grid`` with its first ``count`` columns (the axes) as text, the rest already text."""
-    return grid.apply(lambda column: column.map(_axis_text) if grid.columns.get_loc(column.name) < count
-                      else column.map(lambda v: v if isinstance(v, str) else _text(v)))
+    return grid.apply(
+        lambda column: (
+            column.map(_axis_text)
+            if grid.columns.get_loc(column.name) < count
+            else column.map(lambda v: v if isinstance(v, str) else _text(v))
+        )
+    )
 
 
 def _plain(value):
@@ -69,23 +74,40 @@ def _plain(value):
 
 
 def _plain_records(frame: pd.DataFrame, **fields) -> list[dict]:
-    return [{**fields, **{key: _plain(value) for key, value in record.items()}}
-            for record in frame.to_dict(orient="records")]
+    return [
+        {**fields, **{key: _plain(value) for key, value in record.items()}}
+        for record in frame.to_dict(orient="records")
+    ]
 
 
 # --- the three kinds of table ---------------------------------------------------------------------
+
 
 def case_frame(summary: pd.DataFrame, study: str, profile: str) -> FrameTable:
     """One row per case of ``study``: its axes, status and the metrics that apply."""
     table = study_tables.case_table(summary)
     axes = study_tables.varying_axes(summary)
     grid = _axis_columns(table.reset_index(), 1 + len(axes)).map(_text)
-    records = [{**dict.fromkeys(RECORD_FIELDS), "table": STUDY_TABLE, "row": case_id, "column": column,
-                "value": _plain(value), "profile": profile, "study": study, "case_id": case_id,
-                "status": str(table.at[case_id, "status"]), "note": ""}
-               for case_id in table.index for column, value in table.loc[case_id].items()]
+    records = [
+        {
+            **dict.fromkeys(RECORD_FIELDS),
+            "table": STUDY_TABLE,
+            "row": case_id,
+            "column": column,
+            "value": _plain(value),
+            "profile": profile,
+            "study": study,
+            "case_id": case_id,
+            "status": str(table.at[case_id, "status"]),
+            "note": "",
+        }
+        for case_id in table.index
+        for column, value in table.loc[case_id].items()
+    ]
     notes = ["Metrics that no case of the study defines are left out; solve times measure this machine."]
-    return FrameTable(CASES, study, profile, f"Study `{study}`: every case", grid, records, notes, 2 + len(axes))
+    return FrameTable(
+        CASES, study, profile, f"Study `{study}`: every case", grid, records, notes, 2 + len(axes)
+    )
 
 
 def _cell_text(cell: pd.Series, stat: str, statuses: list[str], usual_count: int) -> str:
@@ -97,13 +119,14 @@ def _cell_text(cell: pd.Series, stat: str, statuses: list[str], usual_count: int
     return text + (f" ({', '.join(left_out)})" if left_out else "")
 
 
-def pivot_frame(summary: pd.DataFrame, study: str, profile: str, rows: str, columns: str, metric: str,
-                stat: str = "mean") -> FrameTable:
+def pivot_frame(
+    summary: pd.DataFrame, study: str, profile: str, rows: str, columns: str, metric: str, stat: str = "mean"
+) -> FrameTable:
     """The ``stat`` of ``metric`` per ``rows`` x ``columns`` cell (``study_tables.pivot_cells``)."""
     stat = study_tables.check_stat(stat)
     cells = study_tables.pivot_cells(summary, rows, columns, metric)
     usual = int(cells["count"].max())
-    statuses = [c for c in cells.columns[cells.columns.get_loc("count") + 1:] if c != "cases"]
+    statuses = [c for c in cells.columns[cells.columns.get_loc("count") + 1 :] if c != "cases"]
     texts = cells.copy()
     texts["text"] = [_cell_text(cell, stat, statuses, usual) for _, cell in cells.iterrows()]
     grid = study_tables.wide(texts, "text").fillna(NOT_APPLICABLE)
@@ -112,13 +135,23 @@ def pivot_frame(summary: pd.DataFrame, study: str, profile: str, rows: str, colu
     grid = _axis_columns(grid.reset_index(), row_names)
     by_seed = "seed" in summary and summary["seed"].nunique() > 1 and study_tables.SEED not in (rows, columns)
     seeds = "cases that differ only by seed" if by_seed else "cases"
-    notes = [f"Each cell: the {stat} of {metric} over its ok {seeds} (n = {usual} unless marked); "
-             f"cases that did not finish ok are counted beside it ({', '.join(statuses)}), never in it."]
+    notes = [
+        f"Each cell: the {stat} of {metric} over its ok {seeds} (n = {usual} unless marked); "
+        f"cases that did not finish ok are counted beside it ({', '.join(statuses)}), never in it."
+    ]
     if stat == "std":
         notes.append("std: the sample standard deviation (n - 1); NaN (a dash) for a single case.")
     title = f"Study `{study}`: {stat} of {metric}, {rows} x {columns}"
-    return FrameTable(PIVOT, study, profile, title, grid, _plain_records(cells, profile=profile, study=study), notes,
-                      row_names)
+    return FrameTable(
+        PIVOT,
+        study,
+        profile,
+        title,
+        grid,
+        _plain_records(cells, profile=profile, study=study),
+        notes,
+        row_names,
+    )
 
 
 def _difference_text(cell: pd.Series) -> str:
@@ -136,7 +169,17 @@ def compare_frame(summary: pd.DataFrame, study: str, profile: str, compare: str)
     row_names = grid.index.nlevels
     grid = _axis_columns(grid.reset_index(), row_names)
     title = f"Study `{study}`: {axis} = {a} -> {axis} = {b}, relative difference (B - A) / |A|"
-    notes = [f"A: the case with {axis} = {a}, B: with {axis} = {b}, all other axes equal; negative: B is smaller. "
-             "A dash: A is 0 or a value is undefined; a status: that case did not finish ok."]
-    return FrameTable(COMPARE, study, profile, title, grid, _plain_records(cells, profile=profile, study=study),
-                      notes, row_names)
+    notes = [
+        f"A: the case with {axis} = {a}, B: with {axis} = {b}, all other axes equal; negative: B is smaller. "
+        "A dash: A is 0 or a value is undefined; a status: that case did not finish ok."
+    ]
+    return FrameTable(
+        COMPARE,
+        study,
+        profile,
+        title,
+        grid,
+        _plain_records(cells, profile=profile, study=study),
+        notes,
+        row_names,
+    )

@@ -54,17 +54,26 @@ TOLERANCES = {
     ("stability", "lyapunov_violations"): EXACT,
     ("diverged", "*"): EXACT,
     ("stability", "vstar_max_increase"): Tolerance(
-        1e-6, 1e-6, "a difference of V* values of 1e2..1e4: where V* does not grow it is round-off "
-                    "(1e-11 .. 1e-8, varying run to run), which no relative tolerance pins; 1e-6 in cost units"),
+        1e-6,
+        1e-6,
+        "a difference of V* values of 1e2..1e4: where V* does not grow it is round-off "
+        "(1e-11 .. 1e-8, varying run to run), which no relative tolerance pins; 1e-6 in cost units",
+    ),
     ("stability", "lyapunov_worst"): Tolerance(
-        1e-6, 1e-6, "V*(k+1) - V*(k) + l on cases that decrease as they should is round-off (1e-11 .. 1e-8, "
-                    "varying run to run); 1e-6 in cost units"),
+        1e-6,
+        1e-6,
+        "V*(k+1) - V*(k) + l on cases that decrease as they should is round-off (1e-11 .. 1e-8, "
+        "varying run to run); 1e-6 in cost units",
+    ),
     ("disturbance", "final_deviation_m"): Tolerance(
-        1e-6, 1e-9, "after recovery the error is round-off (1e-12 m) or a decaying tail; 1 nm absolute"),
+        1e-6, 1e-9, "after recovery the error is round-off (1e-12 m) or a decaying tail; 1 nm absolute"
+    ),
 }
 #: A diverged case is compared by its status only.
-DIVERGED_REASON = ("a diverged case's numbers measure how fast round-off grows in an unstable loop: proxsuite and "
-                   "cvxpy (both to 1e-9) give up to 100 % different values and divergence times")
+DIVERGED_REASON = (
+    "a diverged case's numbers measure how fast round-off grows in an unstable loop: proxsuite and "
+    "cvxpy (both to 1e-9) give up to 100 % different values and divergence times"
+)
 
 
 def tolerance(table: str, column: str) -> Tolerance:
@@ -83,8 +92,10 @@ def _value_drift(actual, expected, limit: Tolerance) -> str:
         if error <= bound:
             return ""
         relative = error / abs(expected) if expected else math.inf
-        return f"{actual!r} != golden {expected!r} (relative {relative:.2e}; allowed rel {limit.rel:g}, " \
-               f"abs {limit.abs:g}: {limit.reason})"
+        return (
+            f"{actual!r} != golden {expected!r} (relative {relative:.2e}; allowed rel {limit.rel:g}, "
+            f"abs {limit.abs:g}: {limit.reason})"
+        )
     return "" if actual == expected else f"{actual!r} != golden {expected!r}"
 
 
@@ -108,16 +119,22 @@ def compare(actual: list[dict], golden: list[dict], profile: str) -> list[str]:
         drift = _value_drift(record["value"], expected["value"], tolerance(table, column))
         if drift:
             lines.append(f"{where}: value {drift}")
-    lines += [f"{profile}: table {key[0]}, row {key[1]!r}, column {key[2]!r}: new cell not in the golden file "
-              f"(value {ours[key]['value']!r})" for key in ours if key not in theirs]
+    lines += [
+        f"{profile}: table {key[0]}, row {key[1]!r}, column {key[2]!r}: new cell not in the golden file "
+        f"(value {ours[key]['value']!r})"
+        for key in ours
+        if key not in theirs
+    ]
     return lines
-
 
 
 def records_by_profile(results_root: Path) -> dict[str, list[dict]]:
     """The report's records per SPEC profile, as they read back from CSV (the golden file's types)."""
-    return {report.profile: parse_csv(csv_text(report.records()))
-            for report in build_report(results_root) if report.profile in PROFILE_STUDIES}
+    return {
+        report.profile: parse_csv(csv_text(report.records()))
+        for report in build_report(results_root)
+        if report.profile in PROFILE_STUDIES
+    }
 
 
 def read_golden(golden_dir: Path, profile: str) -> list[dict]:
@@ -135,5 +152,8 @@ def current_versions() -> dict[str, str]:
 def version_differences(golden_dir: Path) -> list[str]:
     """Packages whose version differs from the one that made the golden files (to explain a drift)."""
     recorded, now = read_versions(golden_dir), current_versions()
-    return [f"{name}: golden {recorded.get(name)}, now {now.get(name)}"
-            for name in sorted((set(recorded) | set(now)) - {"generated_by"}) if recorded.get(name) != now.get(name)]
+    return [
+        f"{name}: golden {recorded.get(name)}, now {now.get(name)}"
+        for name in sorted((set(recorded) | set(now)) - {"generated_by"})
+        if recorded.get(name) != now.get(name)
+    ]

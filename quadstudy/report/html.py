@@ -56,8 +56,11 @@ class FigureSet:
     @classmethod
     def read(cls, folder: str, files: list[Path], out_dir: Path, stability_rows: list[dict]) -> FigureSet:
         """The image ``files`` (under ``out_dir``) embedded as data URIs, named by their path below it."""
-        figures = [(path.relative_to(out_dir).with_suffix("").as_posix(), data_uri(path))
-                   for path in files if path.suffix in IMAGE_TYPES]
+        figures = [
+            (path.relative_to(out_dir).with_suffix("").as_posix(), data_uri(path))
+            for path in files
+            if path.suffix in IMAGE_TYPES
+        ]
         return cls(folder, figures, stability_rows)
 
 
@@ -89,12 +92,15 @@ class _Page:
         self.parts.append(text)
 
     def contents_list(self) -> str:
-        items = [f'<li class="level{level}"><a href="#{anchor}">{_escape(title)}</a></li>'
-                 for level, anchor, title in self.contents]
+        items = [
+            f'<li class="level{level}"><a href="#{anchor}">{_escape(title)}</a></li>'
+            for level, anchor, title in self.contents
+        ]
         return '<nav id="contents"><h2>Contents</h2><ol>' + "".join(items) + "</ol></nav>"
 
 
 # --- paper tables --------------------------------------------------------------------------------
+
 
 def difference_class(cell) -> str:
     """The CSS class of a paper-table cell: its |relative difference| band, ``missing`` or ``bad``."""
@@ -111,8 +117,11 @@ def difference_class(cell) -> str:
 
 def _paper_table(table: Table) -> str:
     (header, *body), notes = table_grid(table)
-    lines = ["<table class=\"paper\"><thead><tr>" + "".join(f"<th>{_escape(t)}</th>" for t in header)
-             + "</tr></thead><tbody>"]
+    lines = [
+        '<table class="paper"><thead><tr>'
+        + "".join(f"<th>{_escape(t)}</th>" for t in header)
+        + "</tr></thead><tbody>"
+    ]
     for i, row in enumerate(body):
         cells = [f"<td>{_escape(row[0])}</td>"]
         for j, text in enumerate(row[1:]):
@@ -135,15 +144,19 @@ def _legend() -> str:
         text = f"|difference| &le; {100 * bound:g} %" if bound != float("inf") else f"&gt; {100 * low:g} %"
         bands.append(f'<span class="{name}">{text}</span>')
         low = bound
-    return ('<p class="legend">Paper tables: each cell reads <em>ours / paper (relative difference)</em>, '
-            f"coloured by the difference: {''.join(bands)}</p>")
+    return (
+        '<p class="legend">Paper tables: each cell reads <em>ours / paper (relative difference)</em>, '
+        f"coloured by the difference: {''.join(bands)}</p>"
+    )
 
 
 def _profile(page: _Page, report) -> None:
     page.heading(2, f"Profile {report.profile}", "profile", report.profile)
     if report.description:
         page.add(f"<p>{_escape(report.description)}</p>")
-    page.add(f"<p>Results: {_escape(', '.join(str(s) for s in report.sources))} ({report.case_count} cases).</p>")
+    page.add(
+        f"<p>Results: {_escape(', '.join(str(s) for s in report.sources))} ({report.case_count} cases).</p>"
+    )
     page.add(_notes(report.notes))
     for table in report.tables:
         page.heading(3, table.title, report.profile, "table", table.key)
@@ -168,6 +181,7 @@ def _grid_html(grid: pd.DataFrame, axis_count: int, css_class: str) -> str:
 
 # --- figures -------------------------------------------------------------------------------------
 
+
 def _stability(page: _Page, figures: FigureSet) -> None:
     overview = [uri for name, uri in figures.figures if name == "stability_overview"]
     if not figures.stability_rows and not overview:
@@ -187,22 +201,31 @@ def _stability_text(value) -> str:
 
 
 def _figure(name: str, uri: str) -> str:
-    return (f'<figure><img src="{uri}" alt="{_escape(name)}" loading="eager">'
-            f"<figcaption>{_escape(name)}</figcaption></figure>")
+    return (
+        f'<figure><img src="{uri}" alt="{_escape(name)}" loading="eager">'
+        f"<figcaption>{_escape(name)}</figcaption></figure>"
+    )
 
 
 def _figures(page: _Page, figures: FigureSet) -> None:
     page.heading(2, f"Figures: {figures.folder}", "figures", figures.folder)
     _stability(page, figures)
-    shared = [(n, u) for n, u in figures.figures if not n.startswith(f"{CASE_FIGURES}/") and n != "stability_overview"]
+    shared = [
+        (n, u)
+        for n, u in figures.figures
+        if not n.startswith(f"{CASE_FIGURES}/") and n != "stability_overview"
+    ]
     per_case = [(n, u) for n, u in figures.figures if n.startswith(f"{CASE_FIGURES}/")]
     if shared:
         page.heading(3, f"Figures of the paper: {figures.folder}", "paper-figures", figures.folder)
         page.add("".join(_figure(name, uri) for name, uri in shared))
     if per_case:
         page.heading(3, f"Per-case figures: {figures.folder}", "case-figures", figures.folder)
-        page.add(f"<details><summary>{len(per_case)} figures (tracking, inputs, V*) of every case</summary>"
-                 + "".join(_figure(name.split("/", 1)[1], uri) for name, uri in per_case) + "</details>")
+        page.add(
+            f"<details><summary>{len(per_case)} figures (tracking, inputs, V*) of every case</summary>"
+            + "".join(_figure(name.split("/", 1)[1], uri) for name, uri in per_case)
+            + "</details>"
+        )
 
 
 def html_page(reports, figure_sets: list[FigureSet], source: str = "") -> str:
@@ -212,8 +235,10 @@ def html_page(reports, figure_sets: list[FigureSet], source: str = "") -> str:
         _profile(page, report)
     for figures in figure_sets:
         _figures(page, figures)
-    head = (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>quadstudy report</title>'
-            f"<style>{STYLE}</style></head><body><h1>quadstudy report</h1>")
+    head = (
+        f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>quadstudy report</title>'
+        f"<style>{STYLE}</style></head><body><h1>quadstudy report</h1>"
+    )
     intro = f"<p>From <code>{_escape(source)}</code>.</p>" if source else ""
     legend = _legend() if any(report.tables for report in reports) else ""
     return head + intro + legend + page.contents_list() + "\n".join(page.parts) + "</body></html>\n"

@@ -125,6 +125,7 @@ def table_grid(table: Table) -> tuple[list[list[str]], list[str]]:
 
 # --- markdown -------------------------------------------------------------------------------------------
 
+
 def _markdown_row(texts: list[str]) -> str:
     return "| " + " | ".join(text.replace("|", r"\|") for text in texts) + " |"
 
@@ -144,21 +145,31 @@ def _markdown_table(table: Table) -> list[str]:
 def _frame_markdown(table) -> list[str]:
     """A study table (``frames.FrameTable``) through pandas' ``to_markdown`` (tabulate)."""
     rest = table.grid.shape[1] - table.axis_count
-    body = table.grid.to_markdown(index=False, disable_numparse=True,
-                                  colalign=["left"] * table.axis_count + ["right"] * rest)
+    body = table.grid.to_markdown(
+        index=False, disable_numparse=True, colalign=["left"] * table.axis_count + ["right"] * rest
+    )
     return [f"### {table.title}", "", body, "", *(note + "  " for note in table.notes), ""]
 
 
 def markdown(reports) -> str:
     if any(report.tables for report in reports):
-        lines = ["# quadstudy report: the paper's tables regenerated from results", "",
-                 "Tables 2-4: each cell reads *ours / paper (relative difference)*. "
-                 "Profiles: docs/SPEC.md section 6.", ""]
+        lines = [
+            "# quadstudy report: the paper's tables regenerated from results",
+            "",
+            "Tables 2-4: each cell reads *ours / paper (relative difference)*. "
+            "Profiles: docs/SPEC.md section 6.",
+            "",
+        ]
     else:
         lines = ["# quadstudy report: the studies' own tables", ""]
     for report in reports:
-        lines += [f"## Profile `{report.profile}`", "", report.description + "  " if report.description else "",
-                  f"Results: {', '.join(str(s) for s in report.sources)} ({report.case_count} cases).", ""]
+        lines += [
+            f"## Profile `{report.profile}`",
+            "",
+            report.description + "  " if report.description else "",
+            f"Results: {', '.join(str(s) for s in report.sources)} ({report.case_count} cases).",
+            "",
+        ]
         notes = [*report.notes, *(f"no table: {line}" for line in report.skipped)]
         lines += [f"- {note}" for note in notes] + ([""] if notes else [])
         for table in report.tables:
@@ -170,14 +181,30 @@ def markdown(reports) -> str:
 
 # --- LaTeX (booktabs) ------------------------------------------------------------------------------------
 
-_LATEX_ESCAPES = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-                  "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "—": "--",
-                  "|": r"\textbar{}", "<": r"\textless{}", ">": r"\textgreater{}", "`": ""}
+_LATEX_ESCAPES = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+    "—": "--",
+    "|": r"\textbar{}",
+    "<": r"\textless{}",
+    ">": r"\textgreater{}",
+    "`": "",
+}
 
 
 def latex_escape(text: str) -> str:
     """``text`` with LaTeX's special characters escaped and "->" as an arrow ($\\rightarrow$)."""
-    return r"$\rightarrow$".join("".join(_LATEX_ESCAPES.get(char, char) for char in part) for part in text.split("->"))
+    return r"$\rightarrow$".join(
+        "".join(_LATEX_ESCAPES.get(char, char) for char in part) for part in text.split("->")
+    )
 
 
 #: A number with an exponent (7.5e-07, -1.234e+05, 1e3) not inside a word or a longer number.
@@ -186,7 +213,9 @@ _EXPONENT = re.compile(r"(?<![\w.])(-?\d+(?:\.\d+)?)e([+-]?)0*(\d+)(?![\w.])")
 
 def latex_text(text: str) -> str:
     """``text`` escaped for LaTeX, its numbers with an exponent in math mode: 7.5e-07 -> $7.5 \\times 10^{-7}$."""
-    return _EXPONENT.sub(lambda m: rf"${m[1]} \times 10^{{{'-' if m[2] == '-' else ''}{m[3]}}}$", latex_escape(text))
+    return _EXPONENT.sub(
+        lambda m: rf"${m[1]} \times 10^{{{'-' if m[2] == '-' else ''}{m[3]}}}$", latex_escape(text)
+    )
 
 
 def _latex_columns(table: Table, count: int) -> str:
@@ -211,12 +240,20 @@ def _latex_table(table: Table, profile: str) -> list[str]:
         return [f"% {caption}: missing: {latex_escape(table.missing)}", ""]
     notes = _Notes()
     header, *body = _rows_of(table, notes)
-    lines = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{caption}}}",
-             rf"\begin{{tabular}}{{{_latex_columns(table, len(header))}}}", r"\toprule",
-             " & ".join(latex_text(text) for text in header) + r" \\", r"\midrule"]
+    lines = [
+        r"\begin{table}[htbp]",
+        r"\centering",
+        rf"\caption{{{caption}}}",
+        rf"\begin{{tabular}}{{{_latex_columns(table, len(header))}}}",
+        r"\toprule",
+        " & ".join(latex_text(text) for text in header) + r" \\",
+        r"\midrule",
+    ]
     lines += [" & ".join(latex_text(text) for text in row) + r" \\" for row in body]
     lines += [r"\bottomrule", r"\end{tabular}"]
-    footnotes = [f"[{i}] {text}" for i, text in enumerate(notes.texts, 1)] + [text for text in table.notes if text]
+    footnotes = [f"[{i}] {text}" for i, text in enumerate(notes.texts, 1)] + [
+        text for text in table.notes if text
+    ]
     return [*lines, *_latex_footnotes(footnotes), r"\end{table}", ""]
 
 
@@ -226,14 +263,20 @@ def _frame_latex(table) -> list[str]:
     grid.columns = [latex_text(column) for column in grid.columns]
     alignment = "l" * table.axis_count + "r" * (grid.shape[1] - table.axis_count)
     text = grid.style.hide(axis="index").to_latex(
-        hrules=True, caption=_latex_caption(table.title, table.profile), column_format=alignment,
-        position="htbp", position_float="centering")
+        hrules=True,
+        caption=_latex_caption(table.title, table.profile),
+        column_format=alignment,
+        position="htbp",
+        position_float="centering",
+    )
     head = text.rstrip("\n").removesuffix(r"\end{table}").rstrip("\n")
     return [head, *_latex_footnotes(table.notes), r"\end{table}", ""]
 
 
 def latex(reports) -> str:
-    paper = ". Cells of Tables 2-4: ours / paper (rel. diff.)" if any(report.tables for report in reports) else ""
+    paper = (
+        ". Cells of Tables 2-4: ours / paper (rel. diff.)" if any(report.tables for report in reports) else ""
+    )
     lines = [f"% quadstudy report; needs \\usepackage{{booktabs}}{paper}", ""]
     for report in reports:
         for table in report.tables:
@@ -245,11 +288,14 @@ def latex(reports) -> str:
 
 # --- CSV and JSON ------------------------------------------------------------------------------------------
 
+
 def csv_text(records: list[dict], fields: tuple[str, ...] = RECORD_FIELDS) -> str:
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=fields, lineterminator="\n")
     writer.writeheader()
-    writer.writerows({key: "" if value is None else value for key, value in record.items()} for record in records)
+    writer.writerows(
+        {key: "" if value is None else value for key, value in record.items()} for record in records
+    )
     return buffer.getvalue()
 
 
@@ -260,8 +306,10 @@ VALUE_FIELDS = ("value", "paper_value", "rel_diff")
 def parse_csv(text: str) -> list[dict]:
     """Records back from ``csv_text``. In ``VALUE_FIELDS``: "" -> None, "68" -> int, "0.36" -> float,
     other text stays text; the other fields stay text."""
-    return [{key: _parse(value) if key in VALUE_FIELDS else value for key, value in row.items()}
-            for row in csv.DictReader(io.StringIO(text))]
+    return [
+        {key: _parse(value) if key in VALUE_FIELDS else value for key, value in row.items()}
+        for row in csv.DictReader(io.StringIO(text))
+    ]
 
 
 def _parse(text: str):
@@ -284,8 +332,10 @@ def _records(reports) -> tuple[list[dict], tuple[str, ...]]:
     for a report of pivots and comparisons only, theirs (the fields of all, in order of appearance)."""
     own = [t for report in reports for t in report.study_tables if t.kind != "cases"]
     if not own:
-        return [*(r for report in reports for r in report.records()),
-                *(r for report in reports for t in report.study_tables for r in t.records)], RECORD_FIELDS
+        return [
+            *(r for report in reports for r in report.records()),
+            *(r for report in reports for t in report.study_tables for r in t.records),
+        ], RECORD_FIELDS
     records = [{"table": t.kind, **record} for t in own for record in t.records]
     return records, tuple(dict.fromkeys(name for record in records for name in record))
 

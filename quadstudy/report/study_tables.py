@@ -27,12 +27,36 @@ import pandas as pd
 from quadstudy.report.collect import ReportError
 
 #: The metrics of a study table, in display order (summary columns; units in their names).
-METRICS = ("rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_norm", "rise_time_s", "settling_time_s",
-           "overshoot_pct", "max_abs_u", "qp_steps", "fallback_steps", "vstar_increases",
-           "solve_time_p50_us", "solve_time_p99_us")
+METRICS = (
+    "rmse_x",
+    "rmse_y",
+    "rmse_z",
+    "rmse_psi",
+    "rmse_norm",
+    "rise_time_s",
+    "settling_time_s",
+    "overshoot_pct",
+    "max_abs_u",
+    "qp_steps",
+    "fallback_steps",
+    "vstar_increases",
+    "solve_time_p50_us",
+    "solve_time_p99_us",
+)
 #: Resolved case columns that identify a case (``summary.case_columns``), usable as axes.
-CASE_COLUMNS = ("controller", "horizon", "terminal", "cost", "backend", "reference", "disturbance", "plant",
-                "mass", "model_mass", "seed")
+CASE_COLUMNS = (
+    "controller",
+    "horizon",
+    "terminal",
+    "cost",
+    "backend",
+    "reference",
+    "disturbance",
+    "plant",
+    "mass",
+    "model_mass",
+    "seed",
+)
 #: Matrix axes whose label is a number with a prefix (N5, s3): the axis reads as the number.
 NUMERIC_AXES = ("horizon", "seed")
 #: The aggregates of ``pivot_cells`` (``--stat``); std is the sample standard deviation (n - 1).
@@ -48,8 +72,10 @@ SEED = "seed"
 def matrix_axes(summary: pd.DataFrame) -> list[str]:
     """The matrix axes named in the ``labels`` column, in the study file's order (the cases with the
     most axes first: a PID case has no horizon label)."""
-    rows = [[pair.split("=", 1)[0] for pair in str(labels).split(";") if "=" in pair]
-            for labels in summary.get("labels", pd.Series(dtype=object)).dropna()]
+    rows = [
+        [pair.split("=", 1)[0] for pair in str(labels).split(";") if "=" in pair]
+        for labels in summary.get("labels", pd.Series(dtype=object)).dropna()
+    ]
     return list(dict.fromkeys(name for names in sorted(rows, key=len, reverse=True) for name in names))
 
 
@@ -92,13 +118,21 @@ def varying_axes(summary: pd.DataFrame) -> list[str]:
     value where they apply (a terminal weight that is ``dare`` for the MPCs and n/a for a PID is not one)."""
     axes = axis_values(summary)
     named = matrix_axes(summary)
-    return [*named, *(column for column in axes if column not in named
-                      and axes[column][axes[column] != NOT_APPLICABLE].nunique() > 1)]
+    return [
+        *named,
+        *(
+            column
+            for column in axes
+            if column not in named and axes[column][axes[column] != NOT_APPLICABLE].nunique() > 1
+        ),
+    ]
 
 
 def applicable_metrics(summary: pd.DataFrame) -> list[str]:
     """``METRICS`` that have a finite value in at least one case (rise time only for steps, ...)."""
-    return [m for m in METRICS if m in summary and np.isfinite(pd.to_numeric(summary[m], errors="coerce")).any()]
+    return [
+        m for m in METRICS if m in summary and np.isfinite(pd.to_numeric(summary[m], errors="coerce")).any()
+    ]
 
 
 def case_table(summary: pd.DataFrame) -> pd.DataFrame:
@@ -110,11 +144,16 @@ def case_table(summary: pd.DataFrame) -> pd.DataFrame:
 
 # --- pivot ------------------------------------------------------------------------------------------
 
+
 def _check_axes(summary: pd.DataFrame, axes: pd.DataFrame, names: Sequence[str], option: str) -> None:
     unknown = [name for name in names if name not in axes]
     if unknown:
-        raise ReportError([f"{option}: {', '.join(map(repr, unknown))} is not an axis of study "
-                           f"{_study_name(summary)}; its axes: {', '.join(varying_axes(summary)) or 'none'}"])
+        raise ReportError(
+            [
+                f"{option}: {', '.join(map(repr, unknown))} is not an axis of study "
+                f"{_study_name(summary)}; its axes: {', '.join(varying_axes(summary)) or 'none'}"
+            ]
+        )
 
 
 def _check_metric(summary: pd.DataFrame, metric: str | None) -> str:
@@ -137,7 +176,9 @@ def check_metric_known(summaries: Sequence[pd.DataFrame], metric: str) -> None:
     close = difflib.get_close_matches(metric, known)
     hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
     studies = ", ".join(dict.fromkeys(_study_name(summary) for summary in summaries))
-    raise ReportError([f"--metric: {metric!r} is not a metric of study {studies}; {hint}one of {', '.join(known)}"])
+    raise ReportError(
+        [f"--metric: {metric!r} is not a metric of study {studies}; {hint}one of {', '.join(known)}"]
+    )
 
 
 def _study_name(summary: pd.DataFrame) -> str:
@@ -172,16 +213,31 @@ def pivot_cells(summary: pd.DataFrame, rows: str, columns: str, metric: str) -> 
     records = []
     for key, group in frame.groupby(index, sort=False):
         values = pd.to_numeric(group.loc[group["status"] == OK, metric], errors="coerce").dropna()
-        stats = values.agg(list(STATS)) if len(values) else pd.Series({**dict.fromkeys(STATS, np.nan), "count": 0})
-        records.append({**dict(zip(index, key)), "metric": metric, **stats.to_dict(),
-                        **{status: int((group["status"] == status).sum()) for status in statuses},
-                        "cases": ";".join(group["case_id"])})
+        stats = (
+            values.agg(list(STATS))
+            if len(values)
+            else pd.Series({**dict.fromkeys(STATS, np.nan), "count": 0})
+        )
+        records.append(
+            {
+                **dict(zip(index, key, strict=False)),
+                "metric": metric,
+                **stats.to_dict(),
+                **{status: int((group["status"] == status).sum()) for status in statuses},
+                "cases": ";".join(group["case_id"]),
+            }
+        )
     cells = pd.DataFrame.from_records(records)
     return cells.astype({"count": int})
 
 
-def study_table(summary: pd.DataFrame, pivot: Sequence[str] | str | None = None, metric: str | None = None,
-                stat: str = "mean", compare: str | None = None) -> pd.DataFrame:
+def study_table(
+    summary: pd.DataFrame,
+    pivot: Sequence[str] | str | None = None,
+    metric: str | None = None,
+    stat: str = "mean",
+    compare: str | None = None,
+) -> pd.DataFrame:
     """The report's table of one study as a DataFrame.
 
     Without ``pivot``: ``case_table`` (one row per case). With ``pivot=(ROWS, COLUMNS)`` (or
@@ -219,15 +275,19 @@ def parse_pivot(pivot: Sequence[str] | str) -> tuple[str, str]:
 
 def wide(cells: pd.DataFrame, value: str) -> pd.DataFrame:
     """``pivot_cells`` records as a grid of ``value``: the row axes as index, the last axis as columns."""
-    axes = list(cells.columns[:cells.columns.get_loc("metric")])
+    axes = list(cells.columns[: cells.columns.get_loc("metric")])
     index, columns = axes[:-1], axes[-1]
     grid = cells.pivot(index=index, columns=columns, values=value)
-    row_order = pd.MultiIndex.from_frame(cells[index].drop_duplicates()) if len(index) > 1 else \
-        pd.Index(cells[index[0]].drop_duplicates(), name=index[0])
+    row_order = (
+        pd.MultiIndex.from_frame(cells[index].drop_duplicates())
+        if len(index) > 1
+        else pd.Index(cells[index[0]].drop_duplicates(), name=index[0])
+    )
     return grid.reindex(index=row_order, columns=list(dict.fromkeys(cells[columns])))
 
 
 # --- compare ----------------------------------------------------------------------------------------
+
 
 def parse_compare(text: str) -> tuple[str, str, str]:
     """``"AXIS=A,B"`` -> (axis, a, b)."""
@@ -242,8 +302,11 @@ def _matches(values: pd.Series, labels: pd.Series, text: str) -> pd.Series:
     """Cases whose axis value reads ``text``: as its label (N5), its value (5) or an equal number (2 = 2.0)."""
     number = pd.to_numeric(pd.Series([text]), errors="coerce").iloc[0]
     numeric = pd.to_numeric(values.where(values != NOT_APPLICABLE), errors="coerce")
-    return (values.astype(str) == text) | (labels == text) | (np.isclose(numeric, number) if pd.notna(number)
-                                                               else False)
+    return (
+        (values.astype(str) == text)
+        | (labels == text)
+        | (np.isclose(numeric, number) if pd.notna(number) else False)
+    )
 
 
 def compare_cells(summary: pd.DataFrame, axis: str, a: str, b: str) -> pd.DataFrame:
@@ -254,24 +317,42 @@ def compare_cells(summary: pd.DataFrame, axis: str, a: str, b: str) -> pd.DataFr
     ``a_case``, ``b_case``, ``a_status``, ``b_status``. Raises ``ReportError`` when nothing pairs."""
     axes = axis_values(summary)
     _check_axes(summary, axes, (axis,), "--compare")
-    labels = summary.get("labels", pd.Series(None, index=summary.index)).map(lambda text: _label_of(text, axis))
-    side = pd.Series(np.select([_matches(axes[axis], labels, a), _matches(axes[axis], labels, b)], ["a", "b"], ""),
-                     index=summary.index)
+    labels = summary.get("labels", pd.Series(None, index=summary.index)).map(
+        lambda text: _label_of(text, axis)
+    )
+    side = pd.Series(
+        np.select([_matches(axes[axis], labels, a), _matches(axes[axis], labels, b)], ["a", "b"], ""),
+        index=summary.index,
+    )
     for value, name in ((a, "a"), (b, "b")):
         if not (side == name).any():
-            raise ReportError([f"--compare: no case of study {_study_name(summary)} has {axis} = {value}; its values: "
-                               + ", ".join(map(str, dict.fromkeys(axes[axis])))])
+            raise ReportError(
+                [
+                    f"--compare: no case of study {_study_name(summary)} has {axis} = {value}; its values: "
+                    + ", ".join(map(str, dict.fromkeys(axes[axis])))
+                ]
+            )
     chosen = side != ""
     key = _pairing_axes(axes[chosen][varying_axes(summary[chosen])], axis)
     metrics = applicable_metrics(summary[chosen])
-    frame = pd.concat([axes[chosen][key], side[chosen].rename("_side"),
-                       summary.loc[chosen, ["case_id", "status", *metrics]]], axis=1)
+    frame = pd.concat(
+        [
+            axes[chosen][key],
+            side[chosen].rename("_side"),
+            summary.loc[chosen, ["case_id", "status", *metrics]],
+        ],
+        axis=1,
+    )
     records = []
     for values, group in frame.groupby(key, sort=False) if key else [((), frame)]:
-        records += _group_records(dict(zip(key, values)), group, axes.loc[group.index], metrics)
+        records += _group_records(dict(zip(key, values, strict=False)), group, axes.loc[group.index], metrics)
     if not records:
-        raise ReportError([f"--compare: no case with {axis} = {a} has a case with {axis} = {b} and the same other "
-                           f"axes ({', '.join(key)})"])
+        raise ReportError(
+            [
+                f"--compare: no case with {axis} = {a} has a case with {axis} = {b} and the same other "
+                f"axes ({', '.join(key)})"
+            ]
+        )
     return pd.DataFrame.from_records(records)
 
 
@@ -308,18 +389,29 @@ def _pair_records(key: dict, case_a: pd.Series, case_b: pd.Series, metrics: list
     for metric in metrics:
         value_a, value_b = float(case_a[metric]), float(case_b[metric])
         usable = both_ok and np.isfinite(value_a) and np.isfinite(value_b) and value_a != 0
-        records.append({**key, "metric": metric, "a": value_a, "b": value_b,
-                        "rel_diff": (value_b - value_a) / abs(value_a) if usable else np.nan,
-                        "a_case": case_a["case_id"], "b_case": case_b["case_id"],
-                        "a_status": case_a["status"], "b_status": case_b["status"]})
+        records.append(
+            {
+                **key,
+                "metric": metric,
+                "a": value_a,
+                "b": value_b,
+                "rel_diff": (value_b - value_a) / abs(value_a) if usable else np.nan,
+                "a_case": case_a["case_id"],
+                "b_case": case_b["case_id"],
+                "a_status": case_a["status"],
+                "b_status": case_b["status"],
+            }
+        )
     return records
 
 
 def compare_wide(cells: pd.DataFrame, value: str = "rel_diff") -> pd.DataFrame:
     """``compare_cells`` records as a grid of ``value``: one row per pair (its axes; the two case ids
     when no axis is left to match), one column per metric, in the study's order."""
-    key = list(cells.columns[:cells.columns.get_loc("metric")])
+    key = list(cells.columns[: cells.columns.get_loc("metric")])
     index = key or ["a_case", "b_case"]
     grid = cells.pivot(index=index, columns="metric", values=value)
-    return grid.reindex(index=cells[index].drop_duplicates().set_index(index).index,
-                        columns=list(dict.fromkeys(cells["metric"])))
+    return grid.reindex(
+        index=cells[index].drop_duplicates().set_index(index).index,
+        columns=list(dict.fromkeys(cells["metric"])),
+    )

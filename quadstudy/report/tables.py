@@ -28,8 +28,19 @@ from quadstudy.vehicle.plant_specs import plant_label
 Value = float | int | str | None
 MISSING = "missing"  # Cell.status of a cell whose case is not in the results
 #: Fields of one machine-readable record (``--format csv|json``), in order.
-RECORD_FIELDS = ("table", "row", "column", "value", "paper_value", "rel_diff", "profile", "study", "case_id",
-                 "status", "note")
+RECORD_FIELDS = (
+    "table",
+    "row",
+    "column",
+    "value",
+    "paper_value",
+    "rel_diff",
+    "profile",
+    "study",
+    "case_id",
+    "status",
+    "note",
+)
 #: Summary columns that hold integers (read back as int even where pandas widened them to float).
 INTEGER_COLUMNS = frozenset({"horizon", "samples", "vstar_increases", "lyapunov_violations"})
 
@@ -89,6 +100,7 @@ def is_number(value) -> bool:
 
 # --- picking cases --------------------------------------------------------------------------------
 
+
 def _select(cases: pd.DataFrame, **criteria) -> pd.DataFrame:
     """The rows whose columns equal every criterion (a column the summary lacks matches nothing)."""
     mask = np.ones(len(cases), dtype=bool)
@@ -102,8 +114,11 @@ def _pick(cases: pd.DataFrame, **criteria) -> tuple[pd.Series | None, str]:
     matches = _select(cases, **criteria)
     if matches.empty:
         return None, ""
-    note = "" if len(matches) == 1 else (
-        f"{len(matches)} cases match ({', '.join(matches['case_id'])}); this cell uses the first")
+    note = (
+        ""
+        if len(matches) == 1
+        else (f"{len(matches)} cases match ({', '.join(matches['case_id'])}); this cell uses the first")
+    )
     return matches.iloc[0], note
 
 
@@ -136,7 +151,8 @@ def _case_note(case: pd.Series) -> str:
         count = _metric(case, f"n_{solver_status}")
         if is_number(count) and count > 0:
             consequence = {INACCURATE: "", SOFT: " (the soft-constrained QP's input was applied)"}.get(
-                solver_status, " (the MPC's fallback input was applied)")
+                solver_status, " (the MPC's fallback input was applied)"
+            )
             parts.append(f"{int(count)} QP steps {solver_status}{consequence}")
     return "; ".join(parts)
 
@@ -145,14 +161,42 @@ def _join(*notes: str) -> str:
     return "; ".join(note for note in notes if note)
 
 
-def _cell(results: ProfileResults, key: str, row: str, column: str, case: pd.Series | None, value: Value,
-          paper_value: Value = None, study: str = "", note: str = "") -> Cell:
+def _cell(
+    results: ProfileResults,
+    key: str,
+    row: str,
+    column: str,
+    case: pd.Series | None,
+    value: Value,
+    paper_value: Value = None,
+    study: str = "",
+    note: str = "",
+) -> Cell:
     """A cell of ``case``; for a missing case, what to run (``study``) instead of a value."""
     if case is None:
-        return Cell(key, row, column, None, paper_value, results.profile, study, status=MISSING,
-                    note=f"missing: {how_to_get(results.profile, study, results.root)}")
-    return Cell(key, row, column, value, paper_value, results.profile, str(case["study"]), str(case["case_id"]),
-                str(case["status"]), _join(note, _case_note(case)))
+        return Cell(
+            key,
+            row,
+            column,
+            None,
+            paper_value,
+            results.profile,
+            study,
+            status=MISSING,
+            note=f"missing: {how_to_get(results.profile, study, results.root)}",
+        )
+    return Cell(
+        key,
+        row,
+        column,
+        value,
+        paper_value,
+        results.profile,
+        str(case["study"]),
+        str(case["case_id"]),
+        str(case["status"]),
+        _join(note, _case_note(case)),
+    )
 
 
 def _finish(table: Table, results: ProfileResults, study: str) -> Table:
@@ -174,8 +218,11 @@ def _largest_differences(cells: list[Cell], rows: list[str]) -> str:
 # --- Table 1 --------------------------------------------------------------------------------------
 
 #: Rows beyond the printed Table 1 that a reader needs to interpret the numbers: symbol, name, unit.
-EXTRA_TABLE1_ROWS = (("P", "Terminal weight", "-"), ("u_max", "Input bound per rotor", "N"),
-                     ("plant", "Simulated plant", "-"))
+EXTRA_TABLE1_ROWS = (
+    ("P", "Terminal weight", "-"),
+    ("u_max", "Input bound per rotor", "N"),
+    ("plant", "Simulated plant", "-"),
+)
 #: Our reading of Table 1 (SPEC), shown beside it.
 TABLE1_NOTES = {
     "I": "Table 1 prints the unit as m/s^2 (a typo)",
@@ -185,8 +232,14 @@ TABLE1_NOTES = {
     "u_max": "not in Table 1: |u_i| <= m g / 4 (the paper's m/(4g) is a typo, SPEC 2)",
     "plant": "not in Table 1: linear = the MPC's exact ZOH model (SPEC 4)",
 }
-_PHYSICAL = {"m": "mass", "l": "arm_length", "g": "gravity", "K_m": "moment_coefficient",
-             "K_f": "thrust_coefficient", "I": "inertia"}
+_PHYSICAL = {
+    "m": "mass",
+    "l": "arm_length",
+    "g": "gravity",
+    "K_m": "moment_coefficient",
+    "K_f": "thrust_coefficient",
+    "I": "inertia",
+}
 
 
 def case_parameters(case: CaseSpec) -> dict[str, Value]:
@@ -210,7 +263,9 @@ def case_parameters(case: CaseSpec) -> dict[str, Value]:
 
 def _distinct(values: list[Value]) -> Value:
     """One value if all agree, else the distinct ones in order, as text ("3, 4, 10")."""
-    unique = sorted(set(values), key=lambda v: (isinstance(v, str), v if not isinstance(v, str) else 0, str(v)))
+    unique = sorted(
+        set(values), key=lambda v: (isinstance(v, str), v if not isinstance(v, str) else 0, str(v))
+    )
     if len(unique) == 1:
         return unique[0]
     return ", ".join(f"{v:g}" if is_number(v) else str(v) for v in unique)
@@ -227,7 +282,9 @@ def table1(results: ProfileResults) -> Table:
         try:
             specs.append(CaseSpec.model_validate(log.definition))
         except ValidationError as error:
-            unreadable.append(f"{case_id}: the logged case definition does not validate ({error.error_count()} errors)")
+            unreadable.append(
+                f"{case_id}: the logged case definition does not validate ({error.error_count()} errors)"
+            )
     paper = {row.symbol: row.value for row in published.TABLE1}
     symbols = [row.symbol for row in published.TABLE1] + [symbol for symbol, _, _ in EXTRA_TABLE1_ROWS]
     cells = []
@@ -236,27 +293,52 @@ def table1(results: ProfileResults) -> Table:
         for symbol in symbols:
             values = [parameters[symbol] for parameters in used if symbol in parameters]
             if values:
-                cells.append(Cell("1", symbol, column, _distinct(values), paper.get(symbol), results.profile,
-                                  note=TABLE1_NOTES.get(symbol, "")))
-    table = Table("1", "Table 1: parameters used (every case of the profile, from its logged definition)",
-                  symbols, ["PID", "MPC"], cells)
+                cells.append(
+                    Cell(
+                        "1",
+                        symbol,
+                        column,
+                        _distinct(values),
+                        paper.get(symbol),
+                        results.profile,
+                        note=TABLE1_NOTES.get(symbol, ""),
+                    )
+                )
+    table = Table(
+        "1",
+        "Table 1: parameters used (every case of the profile, from its logged definition)",
+        symbols,
+        ["PID", "MPC"],
+        cells,
+    )
     if unreadable:
-        table.notes.append(f"{len(unreadable)} case logs could not be read: " + "; ".join(unreadable[:3])
-                           + (" ..." if len(unreadable) > 3 else ""))
+        table.notes.append(
+            f"{len(unreadable)} case logs could not be read: "
+            + "; ".join(unreadable[:3])
+            + (" ..." if len(unreadable) > 3 else "")
+        )
     if not specs:
-        table.missing = (f"no readable MCAP case log (they hold the case definitions) beside the summaries of "
-                         f"profile `{results.profile}`: rerun its studies")
+        table.missing = (
+            f"no readable MCAP case log (they hold the case definitions) beside the summaries of "
+            f"profile `{results.profile}`: rerun its studies"
+        )
     return table
 
 
 # --- Tables 2 and 3: step and chirp, PID against MPC -------------------------------------------------
 
 #: The Table 2-3 cases: the paper's PID, and the MPC with Table 1's horizon and the DARE terminal cost.
-CONTROLLERS = {"PID": {"controller": "pid"},
-               "MPC": {"controller": "mpc", "horizon": published.TABLE1_HORIZON, "terminal": "dare"}}
+CONTROLLERS = {
+    "PID": {"controller": "pid"},
+    "MPC": {"controller": "mpc", "horizon": published.TABLE1_HORIZON, "terminal": "dare"},
+}
 STEP = {"study": "step_response", "reference": "step", "disturbance": "none", "plant": "linear"}
 CHIRP = {"study": "chirp_tracking", "reference": "chirp", "disturbance": "none", "plant": "linear"}
-STEP_TITLES = {"rise_time_s": "Rise time (s)", "settling_time_s": "Settling time (s)", "overshoot_pct": "Overshoot (%)"}
+STEP_TITLES = {
+    "rise_time_s": "Rise time (s)",
+    "settling_time_s": "Settling time (s)",
+    "overshoot_pct": "Overshoot (%)",
+}
 
 
 def table2(results: ProfileResults) -> Table:
@@ -264,10 +346,18 @@ def table2(results: ProfileResults) -> Table:
     cells = []
     for name, criteria in CONTROLLERS.items():
         case, note = _pick(results.cases, **STEP, **criteria)
-        cells += [_cell(results, "2", name, metric, case, _metric(case, metric), paper, STEP["study"], note)
-                  for metric, paper in published.TABLE2[name].items()]
-    table = Table("2", "Table 2: altitude step z_r = 1, PID vs MPC", list(CONTROLLERS), list(STEP_TITLES), cells,
-                  titles=STEP_TITLES)
+        cells += [
+            _cell(results, "2", name, metric, case, _metric(case, metric), paper, STEP["study"], note)
+            for metric, paper in published.TABLE2[name].items()
+        ]
+    table = Table(
+        "2",
+        "Table 2: altitude step z_r = 1, PID vs MPC",
+        list(CONTROLLERS),
+        list(STEP_TITLES),
+        cells,
+        titles=STEP_TITLES,
+    )
     table.notes.append(_largest_differences(cells, table.rows))
     return _finish(table, results, STEP["study"])
 
@@ -277,26 +367,59 @@ def table3(results: ProfileResults) -> Table:
     cells, picked = [], {}
     for name, criteria in CONTROLLERS.items():
         picked[name], note = _pick(results.cases, **CHIRP, **criteria)
-        cells.append(_cell(results, "3", name, "rmse", picked[name], _metric(picked[name], "rmse_z"),
-                           published.TABLE3[name], CHIRP["study"], note))
+        cells.append(
+            _cell(
+                results,
+                "3",
+                name,
+                "rmse",
+                picked[name],
+                _metric(picked[name], "rmse_z"),
+                published.TABLE3[name],
+                CHIRP["study"],
+                note,
+            )
+        )
     pid, mpc = (cell.value for cell in cells)
     reduction = 100.0 * (pid - mpc) / pid if is_number(pid) and is_number(mpc) and pid else None
     both = [cell for cell in cells if cell.status != MISSING]
-    cells.append(Cell("3", "reduction_pct", "rmse", reduction, published.TABLE3_REDUCTION_PCT, results.profile,
-                      CHIRP["study"], "+".join(c.case_id for c in both),
-                      MISSING if len(both) < 2 else next((c.status for c in both if c.status != "ok"), "ok"),
-                      "100 (PID - MPC) / PID; the paper prints 71 % rounded"))
-    table = Table("3", "Table 3: altitude RMSE on the chirp z_r = 1 + sin(0.1 t^2)", ["PID", "MPC", "reduction_pct"],
-                  ["rmse"], cells, titles={"rmse": "RMSE (m)", "reduction_pct": "Reduction (%)"})
+    cells.append(
+        Cell(
+            "3",
+            "reduction_pct",
+            "rmse",
+            reduction,
+            published.TABLE3_REDUCTION_PCT,
+            results.profile,
+            CHIRP["study"],
+            "+".join(c.case_id for c in both),
+            MISSING if len(both) < 2 else next((c.status for c in both if c.status != "ok"), "ok"),
+            "100 (PID - MPC) / PID; the paper prints 71 % rounded",
+        )
+    )
+    table = Table(
+        "3",
+        "Table 3: altitude RMSE on the chirp z_r = 1 + sin(0.1 t^2)",
+        ["PID", "MPC", "reduction_pct"],
+        ["rmse"],
+        cells,
+        titles={"rmse": "RMSE (m)", "reduction_pct": "Reduction (%)"},
+    )
     table.notes.append(_largest_differences(cells, table.rows))
     return _finish(table, results, CHIRP["study"])
 
 
 # --- Table 4: horizon sweep on the 3-D path ------------------------------------------------------------
 
-SWEEP = {"study": "horizon_sweep", "controller": "mpc", "reference": "path3d", "terminal": "dare",
-         "disturbance": "none", "plant": "linear"}
-TABLE4_METRICS = dict(zip(published.TABLE4_ROWS, ("rmse_x", "rmse_y", "rmse_z", "rmse_norm")))
+SWEEP = {
+    "study": "horizon_sweep",
+    "controller": "mpc",
+    "reference": "path3d",
+    "terminal": "dare",
+    "disturbance": "none",
+    "plant": "linear",
+}
+TABLE4_METRICS = dict(zip(published.TABLE4_ROWS, ("rmse_x", "rmse_y", "rmse_z", "rmse_norm"), strict=False))
 
 
 def table4(results: ProfileResults) -> Table:
@@ -304,22 +427,46 @@ def table4(results: ProfileResults) -> Table:
     cells = []
     for horizon, paper_values in published.TABLE4.items():
         case, note = _pick(results.cases, **SWEEP, horizon=horizon)
-        cells += [_cell(results, "4", row, str(horizon), case, _metric(case, TABLE4_METRICS[row]), paper,
-                        SWEEP["study"], note) for row, paper in zip(published.TABLE4_ROWS, paper_values)]
+        cells += [
+            _cell(
+                results,
+                "4",
+                row,
+                str(horizon),
+                case,
+                _metric(case, TABLE4_METRICS[row]),
+                paper,
+                SWEEP["study"],
+                note,
+            )
+            for row, paper in zip(published.TABLE4_ROWS, paper_values, strict=False)
+        ]
     columns = [str(horizon) for horizon in published.TABLE4]
-    table = Table("4", "Table 4: RMSE (m) per direction on the 3-D path, horizon N", list(published.TABLE4_ROWS),
-                  columns, cells, titles={column: f"N = {column}" for column in columns})
-    table.notes += [_largest_differences(cells, table.rows),
-                    "SPEC 6: no reading we found reproduces Table 4 (neither profile is expected to)."]
+    table = Table(
+        "4",
+        "Table 4: RMSE (m) per direction on the 3-D path, horizon N",
+        list(published.TABLE4_ROWS),
+        columns,
+        cells,
+        titles={column: f"N = {column}" for column in columns},
+    )
+    table.notes += [
+        _largest_differences(cells, table.rows),
+        "SPEC 6: no reading we found reproduces Table 4 (neither profile is expected to).",
+    ]
     return _finish(table, results, SWEEP["study"])
 
 
 # --- disturbance rejection --------------------------------------------------------------------------------
 
 DISTURBANCE = {"study": "disturbance", "controller": "mpc", "reference": "hover"}
-DISTURBANCE_TITLES = {"peak_deviation_m": "Peak deviation (m)", "peak_time_s": "at t (s)",
-                      "settling_time_s": "Settled at t (s)", "final_deviation_m": "Final deviation (m)",
-                      "max_abs_u": "max |u_i| (N)"}
+DISTURBANCE_TITLES = {
+    "peak_deviation_m": "Peak deviation (m)",
+    "peak_time_s": "at t (s)",
+    "settling_time_s": "Settled at t (s)",
+    "final_deviation_m": "Final deviation (m)",
+    "max_abs_u": "max |u_i| (N)",
+}
 
 
 def disturbance_response(trajectory: Trajectory) -> dict[str, float]:
@@ -332,11 +479,17 @@ def disturbance_response(trajectory: Trajectory) -> dict[str, float]:
     """
     error = np.linalg.norm(trajectory.outputs[:, :3] - trajectory.reference[:, :3], axis=1)
     if error.size == 0:
-        return dict.fromkeys(("peak_deviation_m", "peak_time_s", "settling_time_s", "final_deviation_m"), math.nan)
+        return dict.fromkeys(
+            ("peak_deviation_m", "peak_time_s", "settling_time_s", "final_deviation_m"), math.nan
+        )
     k = int(np.argmax(error))
     settling = metrics.step_info(trajectory.time, error, y_initial=float(error[k])).settling_time_s
-    return {"peak_deviation_m": float(error[k]), "peak_time_s": float(trajectory.time[k]),
-            "settling_time_s": settling, "final_deviation_m": float(error[-1])}
+    return {
+        "peak_deviation_m": float(error[k]),
+        "peak_time_s": float(trajectory.time[k]),
+        "settling_time_s": settling,
+        "final_deviation_m": float(error[-1]),
+    }
 
 
 def disturbance_table(results: ProfileResults) -> Table:
@@ -352,17 +505,28 @@ def disturbance_table(results: ProfileResults) -> Table:
         for column in DISTURBANCE_TITLES:
             value = _metric(case, column) if column == "max_abs_u" else _number(response.get(column))
             cells.append(_cell(results, "disturbance", row, column, case, value, note=note))
-    table = Table("disturbance", "Disturbance rejection: hover at (0, 0, 1), force pulse for 5 s <= t < 6 s",
-                  rows, list(DISTURBANCE_TITLES), cells, titles=DISTURBANCE_TITLES,
-                  notes=["The paper shows this only as figure 8 (no numbers to compare)."])
+    table = Table(
+        "disturbance",
+        "Disturbance rejection: hover at (0, 0, 1), force pulse for 5 s <= t < 6 s",
+        rows,
+        list(DISTURBANCE_TITLES),
+        cells,
+        titles=DISTURBANCE_TITLES,
+        notes=["The paper shows this only as figure 8 (no numbers to compare)."],
+    )
     return _finish(table, results, DISTURBANCE["study"])
 
 
 # --- stability --------------------------------------------------------------------------------------------
 
-STABILITY_TITLES = {"status": "status", "samples": "samples", "vstar_increases": "V* increases",
-                    "vstar_max_increase": "largest V* increase", "lyapunov_violations": "Lyapunov violations",
-                    "lyapunov_worst": "worst V*(k+1) - V*(k) + l"}
+STABILITY_TITLES = {
+    "status": "status",
+    "samples": "samples",
+    "vstar_increases": "V* increases",
+    "vstar_max_increase": "largest V* increase",
+    "lyapunov_violations": "Lyapunov violations",
+    "lyapunov_worst": "worst V*(k+1) - V*(k) + l",
+}
 
 
 def _stability_cases(results: ProfileResults) -> pd.DataFrame:
@@ -376,12 +540,23 @@ def stability_table(results: ProfileResults) -> Table:
     for _, case in cases.iterrows():
         row = f"{case['terminal']} {case['reference']} N={_metric(case, 'horizon')}"
         rows.append(row)
-        cells += [_cell(results, "stability", row, column, case, _metric(case, column)) for column in STABILITY_TITLES]
-    table = Table("stability", "Stability: V*(k) and the Lyapunov decrease check (section 5)", rows,
-                  list(STABILITY_TITLES), cells, titles=STABILITY_TITLES,
-                  notes=["V* increases: steps with V*(k+1) > V*(k). The Lyapunov check V*(k+1) - V*(k) + l <= tol "
-                         "certifies stability only for regulation to a fixed point (hover rows); on a path it "
-                         "counts tracking effort. Values of diverged cases stop at the divergence."])
+        cells += [
+            _cell(results, "stability", row, column, case, _metric(case, column))
+            for column in STABILITY_TITLES
+        ]
+    table = Table(
+        "stability",
+        "Stability: V*(k) and the Lyapunov decrease check (section 5)",
+        rows,
+        list(STABILITY_TITLES),
+        cells,
+        titles=STABILITY_TITLES,
+        notes=[
+            "V* increases: steps with V*(k+1) > V*(k). The Lyapunov check V*(k+1) - V*(k) + l <= tol "
+            "certifies stability only for regulation to a fixed point (hover rows); on a path it "
+            "counts tracking effort. Values of diverged cases stop at the divergence."
+        ],
+    )
     return _finish(table, results, "stability")
 
 
@@ -390,20 +565,44 @@ def diverged_table(results: ProfileResults) -> Table:
     cases = _stability_cases(results)
     terminals = list(dict.fromkeys(cases["terminal"].astype(str)))
     horizons = sorted({int(h) for h in cases["horizon"].dropna()})
-    groups = {(terminal, horizon): group for terminal in terminals for horizon in horizons
-              if not (group := cases[(cases["terminal"] == terminal) & (cases["horizon"] == horizon)]).empty}
+    groups = {
+        (terminal, horizon): group
+        for terminal in terminals
+        for horizon in horizons
+        if not (group := cases[(cases["terminal"] == terminal) & (cases["horizon"] == horizon)]).empty
+    }
     sizes = {len(group) for group in groups.values()}
     cells = []
     for (terminal, horizon), group in groups.items():
         diverged = group[group["status"].isin(STOPPED_STATUSES)]
-        cells.append(Cell("diverged", terminal, str(horizon), int(len(diverged)), None, results.profile, "stability",
-                          ";".join(diverged["case_id"]), note="" if len(sizes) == 1 else f"of {len(group)} cases"))
+        cells.append(
+            Cell(
+                "diverged",
+                terminal,
+                str(horizon),
+                int(len(diverged)),
+                None,
+                results.profile,
+                "stability",
+                ";".join(diverged["case_id"]),
+                note="" if len(sizes) == 1 else f"of {len(group)} cases",
+            )
+        )
     columns = [str(horizon) for horizon in horizons]
     references = ", ".join(dict.fromkeys(cases["reference"].astype(str)))
-    table = Table("diverged", "Diverged stability cases per terminal weight and horizon", terminals, columns,
-                  cells, titles={column: f"N = {column}" for column in columns},
-                  notes=[f"Each cell: diverged or lost cases out of {sizes.pop()} (references {references})."
-                         if len(sizes) == 1 else ""])
+    table = Table(
+        "diverged",
+        "Diverged stability cases per terminal weight and horizon",
+        terminals,
+        columns,
+        cells,
+        titles={column: f"N = {column}" for column in columns},
+        notes=[
+            f"Each cell: diverged or lost cases out of {sizes.pop()} (references {references})."
+            if len(sizes) == 1
+            else ""
+        ],
+    )
     return _finish(table, results, "stability")
 
 

@@ -37,15 +37,18 @@ class OutputError(QuadstudyError):
 def shown(path: str | Path) -> str:
     """``path`` for a message, its middle elided when it is very long."""
     text = str(path)
-    return text if len(text) <= _SHOWN else f"{text[:60]}...{text[-(_SHOWN - 63):]}"
+    return text if len(text) <= _SHOWN else f"{text[:60]}...{text[-(_SHOWN - 63) :]}"
 
 
 def output_error(error: OSError, path: str | Path) -> OutputError:
     """An ``OutputError`` from an ``OSError`` met while writing ``path``."""
-    what = {errno.EISDIR: "is a folder, not a file", errno.ENOTDIR: "a part of the path is a file, not a folder",
-            errno.EEXIST: "exists already (a file or link planted at a temporary's name?)",
-            errno.ELOOP: "is a symbolic link",
-            errno.ENOENT: f"its folder {shown(Path(path).parent)} does not exist"}.get(error.errno)
+    what = {
+        errno.EISDIR: "is a folder, not a file",
+        errno.ENOTDIR: "a part of the path is a file, not a folder",
+        errno.EEXIST: "exists already (a file or link planted at a temporary's name?)",
+        errno.ELOOP: "is a symbolic link",
+        errno.ENOENT: f"its folder {shown(Path(path).parent)} does not exist",
+    }.get(error.errno)
     return OutputError(f"{shown(path)}: {what or error.strerror or error}")
 
 

@@ -46,7 +46,7 @@ def check_log(path: Path) -> None:
         raise DamagedLog("no footer or statistics: truncated")
     # the summary CRC covers the summary section and the footer up to the CRC field itself
     summary_end = len(data) - MAGIC_SIZE - 4
-    if footer.summary_crc and zlib.crc32(data[footer.summary_start:summary_end]) != footer.summary_crc:
+    if footer.summary_crc and zlib.crc32(data[footer.summary_start : summary_end]) != footer.summary_crc:
         raise DamagedLog("the summary section's CRC does not match")
     recorded = {channel: n for channel, n in statistics.channel_message_counts.items() if n}
     if dict(counts) != recorded or sum(counts.values()) != statistics.message_count:

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -67,8 +67,13 @@ class LogBatch:
     is removed and the complete ones before it committed; when an fsync or rename fails, the logs
     of that batch not yet renamed are removed, the ones committed before stay."""
 
-    def __init__(self, folder: Path, max_files: int = MAX_FILES, max_seconds: float = MAX_SECONDS,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        folder: Path,
+        max_files: int = MAX_FILES,
+        max_seconds: float = MAX_SECONDS,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.folder = Path(folder)
         self.max_files, self.max_seconds, self._clock = max_files, max_seconds, clock
         self._pending: list[_Pending] = []
@@ -87,7 +92,7 @@ class LogBatch:
         try:
             view = memoryview(data)
             while view:
-                view = view[os.write(fd, view):]
+                view = view[os.write(fd, view) :]
         except OSError as error:  # this log is lost; the complete ones before it are kept
             failed = self._pending.pop()
             os.close(failed.fd)
@@ -134,7 +139,7 @@ def _commit(items: list[_Pending], folder: Path) -> tuple[list[_Pending], Output
         if committed:
             fsync_directory(folder)
     except OutputError as error:
-        _discard(items[len(committed):])
+        _discard(items[len(committed) :])
         return committed, error
     return committed, None
 

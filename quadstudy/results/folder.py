@@ -34,8 +34,10 @@ def prepare_study_folder(out_root: Path, study: str, file_names: Iterable[str]) 
     root = _resolved_root(Path(out_root))
     folder = root / study
     if folder.is_symlink():
-        raise OutputError(f"{shown(folder)}: is a symbolic link; quadstudy does not write through links "
-                          f"in a results folder (give --out the folder it points to)")
+        raise OutputError(
+            f"{shown(folder)}: is a symbolic link; quadstudy does not write through links "
+            f"in a results folder (give --out the folder it points to)"
+        )
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except FileExistsError:
@@ -88,5 +90,6 @@ def _check_file_slot(path: Path) -> None:
         raise output_error(error, path) from None
     if not stat.S_ISREG(mode):
         kind = "folder" if stat.S_ISDIR(mode) else "symbolic link" if stat.S_ISLNK(mode) else "special file"
-        raise OutputError(f"{shown(path)}: is a {kind}, where the run writes a file; move it away or "
-                          f"choose another --out")
+        raise OutputError(
+            f"{shown(path)}: is a {kind}, where the run writes a file; move it away or choose another --out"
+        )

@@ -21,8 +21,15 @@ from quadstudy.results.trajectory import FORCE_NAMES, INPUT_NAMES, OUTPUT_NAMES,
 if TYPE_CHECKING:
     import pandas as pd
 
-SOLVER_COLUMNS = ("solver_status", "solver_iterations", "solve_time_us", "cost", "qp_solved",
-                  "active_constraints", "stage_cost")
+SOLVER_COLUMNS = (
+    "solver_status",
+    "solver_iterations",
+    "solve_time_us",
+    "cost",
+    "qp_solved",
+    "active_constraints",
+    "stage_cost",
+)
 TIME_INDEX = "time_s"
 
 
@@ -30,11 +37,13 @@ def trajectory_frame(trajectory: Trajectory, case_id: str = "") -> pd.DataFrame:
     """The DataFrame of ``trajectory`` (see the module docstring for its columns)."""
     import pandas as pd
 
-    blocks = [pd.DataFrame(trajectory.state, columns=list(STATE_NAMES)),
-              pd.DataFrame(trajectory.reference, columns=[f"{name}_ref" for name in OUTPUT_NAMES]),
-              pd.DataFrame(trajectory.input, columns=list(INPUT_NAMES)),
-              pd.DataFrame({name: getattr(trajectory, name) for name in SOLVER_COLUMNS}),
-              pd.DataFrame(trajectory.disturbance, columns=list(FORCE_NAMES))]
+    blocks = [
+        pd.DataFrame(trajectory.state, columns=list(STATE_NAMES)),
+        pd.DataFrame(trajectory.reference, columns=[f"{name}_ref" for name in OUTPUT_NAMES]),
+        pd.DataFrame(trajectory.input, columns=list(INPUT_NAMES)),
+        pd.DataFrame({name: getattr(trajectory, name) for name in SOLVER_COLUMNS}),
+        pd.DataFrame(trajectory.disturbance, columns=list(FORCE_NAMES)),
+    ]
     if trajectory.measurement is not None:
         blocks.append(pd.DataFrame(trajectory.measurement, columns=[f"{name}_meas" for name in STATE_NAMES]))
     frame = pd.concat(blocks, axis=1)

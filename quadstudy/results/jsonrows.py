@@ -28,4 +28,4 @@ def json_rows(template: bytes, *arrays: np.ndarray) -> list[bytes]:
     columns = [number_rows(array) for array in arrays]
     if len(columns) == 1:
         return [template % tuple(row) for row in columns[0]]
-    return [template % tuple(part for row in rows for part in row) for rows in zip(*columns)]
+    return [template % tuple(part for row in rows for part in row) for rows in zip(*columns, strict=False)]

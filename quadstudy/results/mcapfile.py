@@ -36,7 +36,9 @@ from mcap.records import (
 
 MAGIC = b"\x89MCAP0\r\n"
 CHUNK_SIZE = 1024 * 1024  # the mcap Writer's default
-_MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log and publish time
+_MESSAGE_HEADER = struct.Struct(
+    "<BQHIQQ"
+)  # opcode, record length, channel id, sequence, log and publish time
 _MESSAGE_FIELDS = 2 + 4 + 8 + 8
 
 
@@ -55,8 +57,12 @@ class ChannelMessages:
     payloads: list[bytes]
 
 
-def mcap_bytes(channels: list[ChannelMessages], metadata: dict[str, dict[str, str]], library: str,
-               chunk_size: int = CHUNK_SIZE) -> bytes:
+def mcap_bytes(
+    channels: list[ChannelMessages],
+    metadata: dict[str, dict[str, str]],
+    library: str,
+    chunk_size: int = CHUNK_SIZE,
+) -> bytes:
     """The whole MCAP file: messages of every channel merged in log-time order (ties in channel
     order, then message order), ``metadata`` records in their order."""
     for channel in channels:
@@ -71,33 +77,53 @@ def mcap_bytes(channels: list[ChannelMessages], metadata: dict[str, dict[str, st
     preamble = RecordBuilder()
     for record in (*schemas, *records):
         record.write(preamble)
-    chunk_indexes = [out.chunk(part, channels) for part in _chunks(ids, times, sequences, payloads,
-                                                                    preamble.end(), chunk_size)]
-    metadata_indexes = [MetadataIndex(out.tell(), out.record(Metadata(name, dict(record))), name)
-                        for name, record in metadata.items()]
+    chunk_indexes = [
+        out.chunk(part, channels)
+        for part in _chunks(ids, times, sequences, payloads, preamble.end(), chunk_size)
+    ]
+    metadata_indexes = [
+        MetadataIndex(out.tell(), out.record(Metadata(name, dict(record))), name)
+        for name, record in metadata.items()
+    ]
     out.record(DataEnd(out.data_crc))
     statistics = Statistics(
-        attachment_count=0, channel_count=len(records),
+        attachment_count=0,
+        channel_count=len(records),
         channel_message_counts={i + 1: len(c.payloads) for i, c in enumerate(channels) if c.payloads},
-        chunk_count=len(chunk_indexes), message_count=len(payloads),
-        message_end_time=max(times, default=0), message_start_time=min(times, default=0),
-        metadata_count=len(metadata_indexes), schema_count=len(schemas))
-    groups = [(Opcode.SCHEMA, schemas), (Opcode.CHANNEL, records), (Opcode.STATISTICS, [statistics]),
-              (Opcode.CHUNK_INDEX, chunk_indexes), (Opcode.ATTACHMENT_INDEX, []),
-              (Opcode.METADATA_INDEX, metadata_indexes)]
+        chunk_count=len(chunk_indexes),
+        message_count=len(payloads),
+        message_end_time=max(times, default=0),
+        message_start_time=min(times, default=0),
+        metadata_count=len(metadata_indexes),
+        schema_count=len(schemas),
+    )
+    groups = [
+        (Opcode.SCHEMA, schemas),
+        (Opcode.CHANNEL, records),
+        (Opcode.STATISTICS, [statistics]),
+        (Opcode.CHUNK_INDEX, chunk_indexes),
+        (Opcode.ATTACHMENT_INDEX, []),
+        (Opcode.METADATA_INDEX, metadata_indexes),
+    ]
     out.summary(groups)
     return out.getvalue()
 
 
 def _merged(channels: list[ChannelMessages]) -> tuple[list[int], list[int], list[int], list[bytes]]:
     """Channel ids, log times, sequence numbers and payloads of every message in file order."""
-    ids = np.concatenate([np.full(len(c.payloads), i + 1, dtype=np.int64) for i, c in enumerate(channels)] or [[]])
+    ids = np.concatenate(
+        [np.full(len(c.payloads), i + 1, dtype=np.int64) for i, c in enumerate(channels)] or [[]]
+    )
     times = np.concatenate([np.asarray(c.log_time_ns, dtype=np.int64) for c in channels] or [[]])
     order = np.lexsort((np.arange(len(times)), ids, times)).tolist()
     payloads = [p for c in channels for p in c.payloads]
     sequences = [s for c in channels for s in c.sequence]
-    return (ids[order].tolist(), times[order].tolist(), [sequences[i] for i in order],
-            [payloads[i] for i in order])
+    return (
+        ids[order].tolist(),
+        times[order].tolist(),
+        [sequences[i] for i in order],
+        [payloads[i] for i in order],
+    )
 
 
 @dataclass
@@ -111,18 +137,22 @@ class _ChunkPart:
 def _chunks(ids, times, sequences, payloads, preamble: bytes, chunk_size: int):
     """Split the messages into chunks of about ``chunk_size`` uncompressed bytes."""
     pack = _MESSAGE_HEADER.pack
-    headers = [pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(p), c, s, t, t)
-               for c, s, t, p in zip(ids, sequences, times, payloads)]
-    sizes = np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads)) + _MESSAGE_HEADER.size
+    headers = [
+        pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(p), c, s, t, t)
+        for c, s, t, p in zip(ids, sequences, times, payloads, strict=False)
+    ]
+    sizes = (
+        np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads)) + _MESSAGE_HEADER.size
+    )
     first, offset0 = 0, len(preamble)
     while first < len(payloads):
         ends = offset0 + np.cumsum(sizes[first:])
         last = first + max(1, int(np.searchsorted(ends, chunk_size, side="right")))
         offsets = np.concatenate(([offset0], ends[: last - first - 1])).tolist()
         parts = [preamble] if first == 0 else []
-        parts += [piece for pair in zip(headers[first:last], payloads[first:last]) for piece in pair]
+        parts += [piece for pair in zip(headers[first:last], payloads[first:last], strict=False) for piece in pair]
         indexes: dict[int, tuple[list[int], list[int]]] = {}
-        for channel_id, t, offset in zip(ids[first:last], times[first:last], offsets):
+        for channel_id, t, offset in zip(ids[first:last], times[first:last], offsets, strict=False):
             entry = indexes.setdefault(channel_id, ([], []))
             entry[0].append(t)
             entry[1].append(offset)
@@ -158,17 +188,31 @@ class _Output:
     def chunk(self, part: _ChunkPart, channels) -> ChunkIndex:
         compressed = zstandard.compress(part.data)
         start = self.tell()
-        length = self.record(Chunk(compression="zstd", data=compressed, message_end_time=part.end,
-                                   message_start_time=part.start, uncompressed_crc=zlib.crc32(part.data),
-                                   uncompressed_size=len(part.data)))
+        length = self.record(
+            Chunk(
+                compression="zstd",
+                data=compressed,
+                message_end_time=part.end,
+                message_start_time=part.start,
+                uncompressed_crc=zlib.crc32(part.data),
+                uncompressed_size=len(part.data),
+            )
+        )
         index_start, offsets = self.tell(), {}
         for channel_id in sorted(part.indexes):
             offsets[channel_id] = self.tell()
             self.write(_message_index(channel_id, *part.indexes[channel_id]))
-        return ChunkIndex(chunk_length=length, chunk_start_offset=start, compression="zstd",
-                          compressed_size=len(compressed), message_end_time=part.end,
-                          message_index_length=self.tell() - index_start, message_index_offsets=offsets,
-                          message_start_time=part.start, uncompressed_size=len(part.data))
+        return ChunkIndex(
+            chunk_length=length,
+            chunk_start_offset=start,
+            compression="zstd",
+            compressed_size=len(compressed),
+            message_end_time=part.end,
+            message_index_length=self.tell() - index_start,
+            message_index_offsets=offsets,
+            message_start_time=part.start,
+            uncompressed_size=len(part.data),
+        )
 
     def summary(self, groups) -> None:
         summary_start, builder, offsets = self.tell(), RecordBuilder(), []
@@ -181,7 +225,9 @@ class _Output:
         for offset in offsets:
             offset.write(builder)
         data = builder.end()
-        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offset_start), zlib.crc32(data))
+        crc = zlib.crc32(
+            struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offset_start), zlib.crc32(data)
+        )
         self.write(data, crc=False)
         self.record(Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc))
         self.write(MAGIC, crc=False)

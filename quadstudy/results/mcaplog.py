@@ -79,14 +79,12 @@ def _object_schema(title: str, description: str, properties: dict[str, dict]) ->
 
 
 def _numbers(names: tuple[str, ...], units: tuple[str, ...]) -> dict[str, dict]:
-    return {name: {**_NUMBER, "description": unit} for name, unit in zip(names, units)}
+    return {name: {**_NUMBER, "description": unit} for name, unit in zip(names, units, strict=False)}
 
 
 #: topic -> jsonschema of its messages (also the schema data written into the file).
 TOPIC_SCHEMAS: dict[str, dict] = {
-    "/state": _object_schema(
-        "quadstudy.State", "True plant state x_k.", _numbers(STATE_NAMES, _STATE_UNITS)
-    ),
+    "/state": _object_schema("quadstudy.State", "True plant state x_k.", _numbers(STATE_NAMES, _STATE_UNITS)),
     "/reference": _object_schema(
         "quadstudy.Reference", "Output reference at t_k.", _numbers(OUTPUT_NAMES, _OUTPUT_UNITS)
     ),
@@ -119,7 +117,6 @@ TOPIC_SCHEMAS: dict[str, dict] = {
         _numbers(STATE_NAMES, _STATE_UNITS),
     ),
 }
-
 
 
 @dataclass
@@ -177,20 +174,30 @@ def encode_case_log(
     """The bytes of the MCAP log ``write_case_log`` writes (same arguments, same errors), for a
     process that computes a case while another one writes the file."""
     t_ns, payloads = _encode_trajectory(trajectory)
-    records = {"case": _case_metadata(trajectory, definition, case_id), "versions": _versions_metadata(versions)}
+    records = {
+        "case": _case_metadata(trajectory, definition, case_id),
+        "versions": _versions_metadata(versions),
+    }
     for name, record in (extra_metadata or {}).items():
         if name in records:
             raise ValueError(f"metadata record {name!r} is written by write_case_log itself")
         records[name] = _versions_metadata(record)
     sequence = list(range(len(t_ns)))
-    channels = [_channel(topic, TOPIC_SCHEMAS[topic]["title"], _schema_data(topic), t_ns, sequence, messages)
-                for topic, messages in payloads]
+    channels = [
+        _channel(topic, TOPIC_SCHEMAS[topic]["title"], _schema_data(topic), t_ns, sequence, messages)
+        for topic, messages in payloads
+    ]
     channels += _scene_channels(trajectory, t_ns, sequence, _plant_vehicle(definition))
-    return mcap_bytes(channels, records, library=f"quadstudy/{__version__} (results/mcapfile.py, {LIBRARY_IDENTIFIER} records)")
+    return mcap_bytes(
+        channels,
+        records,
+        library=f"quadstudy/{__version__} (results/mcapfile.py, {LIBRARY_IDENTIFIER} records)",
+    )
 
 
-def _channel(topic: str, title: str, schema: bytes, t_ns: list[int], sequence: list[int],
-             messages: list[bytes]) -> ChannelMessages:
+def _channel(
+    topic: str, title: str, schema: bytes, t_ns: list[int], sequence: list[int], messages: list[bytes]
+) -> ChannelMessages:
     return ChannelMessages(topic, title, "jsonschema", schema, "json", t_ns, sequence, messages)
 
 
@@ -213,11 +220,16 @@ def _scene_channels(traj: Trajectory, t_ns: list[int], sequence: list[int], vehi
         "/tf": (t_ns, sequence, scene.transform_messages(t_ns, state)),
         "/body/pose": (t_ns, sequence, scene.pose_messages(t_ns, state)),
         "/scene/paths": (first, [0] * len(first), paths),
-        "/scene/airframe": (t_ns, sequence, scene.airframe_messages(
-            t_ns, traj.input, vehicle.arm_length, vehicle.hover_thrust_per_rotor)),
+        "/scene/airframe": (
+            t_ns,
+            sequence,
+            scene.airframe_messages(t_ns, traj.input, vehicle.arm_length, vehicle.hover_thrust_per_rotor),
+        ),
     }
-    return [_channel(topic, title, scene.schema_text(title).encode(), *messages[topic])
-            for topic, title in scene.SCENE_TOPICS.items()]
+    return [
+        _channel(topic, title, scene.schema_text(title).encode(), *messages[topic])
+        for topic, title in scene.SCENE_TOPICS.items()
+    ]
 
 
 def _encode_trajectory(traj: Trajectory) -> tuple[list[int], list[tuple[str, list[bytes]]]]:
@@ -263,16 +275,16 @@ def _encode_solver(traj: Trajectory, samples: int) -> list[bytes]:
         _nullable("cost", traj.cost, samples),
         _booleans("qp_solved", traj.qp_solved, samples),
         _counts("active_constraints", traj.active_constraints, samples),
-        _nullable("stage_cost", traj.stage_cost, samples),
+        _nullable("stage_cost", traj.stage_cost, samples), strict=False,
     )
     keys = tuple(TOPIC_SCHEMAS["/solver"]["properties"])
-    return [orjson.dumps(dict(zip(keys, values))) for values in columns]
+    return [orjson.dumps(dict(zip(keys, values, strict=False))) for values in columns]
 
 
 def _array(name: str, value: Any, shape: tuple, dtype=None) -> np.ndarray:
     """``value`` as an array of ``shape`` (None: any length); ValueError otherwise."""
     array = np.asarray(value, dtype=dtype)
-    if array.ndim != len(shape) or any(n not in (None, m) for n, m in zip(shape, array.shape)):
+    if array.ndim != len(shape) or any(n not in (None, m) for n, m in zip(shape, array.shape, strict=False)):
         raise ValueError(f"trajectory.{name} has shape {array.shape}, expected {shape}")
     return array
 
@@ -301,9 +313,7 @@ def _nullable(name: str, value: Any, samples: int) -> list:
 def _counts(name: str, value: Any, samples: int) -> list[int]:
     array = _array(name, value, (samples,))
     kind = array.dtype.kind
-    integral = kind in "iu" or (
-        kind == "f" and np.isfinite(array).all() and (array == np.round(array)).all()
-    )
+    integral = kind in "iu" or (kind == "f" and np.isfinite(array).all() and (array == np.round(array)).all())
     if not integral or (array < 0).any():
         raise ValueError(f"trajectory.{name} must hold non-negative integers")
     return array.astype(np.int64).tolist()
@@ -326,8 +336,9 @@ def _case_metadata(traj: Trajectory, definition: dict, case_id: str | None) -> d
     text = json.dumps(definition, allow_nan=False, ensure_ascii=False, default=_json_default)
     metadata = {"id": case_id, "status": traj.status, "message": str(traj.message), "definition": text}
     if traj.solver_settings:
-        metadata["solver"] = json.dumps(traj.solver_settings, allow_nan=False, ensure_ascii=False,
-                                        default=_json_default)
+        metadata["solver"] = json.dumps(
+            traj.solver_settings, allow_nan=False, ensure_ascii=False, default=_json_default
+        )
     return metadata
 
 
@@ -363,7 +374,9 @@ def _readable(read: Callable) -> Callable:
             raise
         except Exception as error:  # noqa: BLE001 - damaged bytes meet the reader in many places
             where = "<log>" if isinstance(path, bytes) else path
-            raise ValueError(f"{where}: not a readable MCAP case log ({type(error).__name__}: {error})") from None
+            raise ValueError(
+                f"{where}: not a readable MCAP case log ({type(error).__name__}: {error})"
+            ) from None
 
     return checked
 
@@ -431,8 +444,7 @@ def _decode(payloads: list[bytes], properties: dict[str, dict]) -> dict[str, np.
     messages = [json.loads(payload) for payload in payloads]
     names = list(properties) or (list(messages[0]) if messages else [])
     return {
-        name: _column([m[name] for m in messages], properties.get(name, {}).get("type"))
-        for name in names
+        name: _column([m[name] for m in messages], properties.get(name, {}).get("type")) for name in names
     }
 
 

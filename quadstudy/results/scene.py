@@ -43,7 +43,7 @@ REFERENCE_COLOR = {"r": 0.85, "g": 0.85, "b": 0.85, "a": 1.0}
 FLOWN_COLOR = {"r": 0.12, "g": 0.47, "b": 0.71, "a": 1.0}
 THRUST_COLOR = {"r": 1.0, "g": 0.5, "b": 0.05, "a": 1.0}
 ARM_COLOR = {"r": 0.3, "g": 0.3, "b": 0.3, "a": 1.0}
-_UP = (0.0, -0.5**0.5, 0.0, 0.5**0.5)  # rotates an arrow's +x onto +z (about y by -90 degrees)
+_UP = (0.0, -(0.5**0.5), 0.0, 0.5**0.5)  # rotates an arrow's +x onto +z (about y by -90 degrees)
 _DOWN = (0.0, 0.5**0.5, 0.0, 0.5**0.5)
 _SLOT = "@@slot@@"  # a number's place in a message template, filled by ``jsonrows.json_rows``
 
@@ -59,12 +59,14 @@ def quaternions_zyx(angles: np.ndarray) -> np.ndarray:
     (eq. 2.10) for (K, 3) angles (phi, theta, psi) in rad."""
     half = 0.5 * np.asarray(angles, dtype=float)
     (cf, ct, cp), (sf, st, sp) = np.cos(half).T, np.sin(half).T
-    return np.column_stack((
-        sf * ct * cp - cf * st * sp,
-        cf * st * cp + sf * ct * sp,
-        cf * ct * sp - sf * st * cp,
-        cf * ct * cp + sf * st * sp,
-    ))
+    return np.column_stack(
+        (
+            sf * ct * cp - cf * st * sp,
+            cf * st * cp + sf * ct * sp,
+            cf * ct * sp - sf * st * cp,
+            cf * ct * cp + sf * st * sp,
+        )
+    )
 
 
 def _template(message: dict) -> bytes:
@@ -85,22 +87,45 @@ def _quaternion(x=_SLOT, y=_SLOT, z=_SLOT, w=_SLOT) -> dict:
     return {"x": x, "y": y, "z": z, "w": w}
 
 
-TRANSFORM = _template({"timestamp": _time(), "parent_frame_id": WORLD, "child_frame_id": BODY,
-                       "translation": _xyz(), "rotation": _quaternion()})
-POSE = _template({"timestamp": _time(), "frame_id": WORLD, "pose": {"position": _xyz(), "orientation": _quaternion()}})
+TRANSFORM = _template(
+    {
+        "timestamp": _time(),
+        "parent_frame_id": WORLD,
+        "child_frame_id": BODY,
+        "translation": _xyz(),
+        "rotation": _quaternion(),
+    }
+)
+POSE = _template(
+    {"timestamp": _time(), "frame_id": WORLD, "pose": {"position": _xyz(), "orientation": _quaternion()}}
+)
 
 
 def _entity(frame: str, entity_id: str, timestamp: dict, frame_locked: bool, **primitives) -> dict:
     kinds = ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models")
-    return {"timestamp": timestamp, "frame_id": frame, "id": entity_id, "lifetime": _time(0, 0),
-            "frame_locked": frame_locked, "metadata": [], **{kind: primitives.get(kind, []) for kind in kinds}}
+    return {
+        "timestamp": timestamp,
+        "frame_id": frame,
+        "id": entity_id,
+        "lifetime": _time(0, 0),
+        "frame_locked": frame_locked,
+        "metadata": [],
+        **{kind: primitives.get(kind, []) for kind in kinds},
+    }
 
 
 def _line(points: list[dict], color: dict, thickness: float, line_type: int = 0) -> dict:
     """A LinePrimitive (type 0 line strip, 2 line list), thickness in pixels."""
-    return {"type": line_type, "pose": {"position": _xyz(0.0, 0.0, 0.0), "orientation": _quaternion(0.0, 0.0, 0.0, 1.0)},
-            "thickness": thickness, "scale_invariant": True, "points": points, "color": color, "colors": [],
-            "indices": []}
+    return {
+        "type": line_type,
+        "pose": {"position": _xyz(0.0, 0.0, 0.0), "orientation": _quaternion(0.0, 0.0, 0.0, 1.0)},
+        "thickness": thickness,
+        "scale_invariant": True,
+        "points": points,
+        "color": color,
+        "colors": [],
+        "indices": [],
+    }
 
 
 def _point_list(positions: np.ndarray) -> list[dict]:
@@ -124,28 +149,48 @@ def pose_messages(t_ns: list[int], state: np.ndarray) -> list[bytes]:
 
 def _pose_rows(template: bytes, t_ns: list[int], state: np.ndarray) -> list[bytes]:
     state = np.asarray(state, dtype=float)
-    return json_rows(template, _stamps(t_ns), np.column_stack((state[:, 0:3], quaternions_zyx(state[:, 3:6]))))
+    return json_rows(
+        template, _stamps(t_ns), np.column_stack((state[:, 0:3], quaternions_zyx(state[:, 3:6])))
+    )
 
 
 def paths_message(t0_ns: int, reference: np.ndarray, flown: np.ndarray) -> bytes:
     """``/scene/paths``: the (K, 3) reference and flown positions (m) as two world line strips."""
     stamp = _time(*_stamps([t0_ns])[0].tolist())
-    entities = [_entity(WORLD, "reference_path", stamp, False, lines=[_line(_point_list(reference), REFERENCE_COLOR, 2.0)]),
-                _entity(WORLD, "flown_path", stamp, False, lines=[_line(_point_list(flown), FLOWN_COLOR, 3.0)])]
+    entities = [
+        _entity(
+            WORLD, "reference_path", stamp, False, lines=[_line(_point_list(reference), REFERENCE_COLOR, 2.0)]
+        ),
+        _entity(WORLD, "flown_path", stamp, False, lines=[_line(_point_list(flown), FLOWN_COLOR, 3.0)]),
+    ]
     return orjson.dumps({"deletions": [], "entities": entities})
 
 
 @functools.cache
 def _airframe_template(arm_length: float) -> bytes:
     """The airframe entity with, per rotor, its arrow's orientation (4 slots) and shaft length."""
-    arrows = [{"pose": {"position": _xyz(*(arm_length * c for c in corner)), "orientation": _quaternion()},
-               "shaft_length": _SLOT, "shaft_diameter": 0.08 * arm_length, "head_length": 0.25 * arm_length,
-               "head_diameter": 0.2 * arm_length, "color": THRUST_COLOR} for corner in ROTOR_POSITIONS]
-    arms = _line(_point_list(arm_length * np.array(ROTOR_POSITIONS)[[0, 2, 1, 3]]), ARM_COLOR, 4.0, line_type=2)
-    return _template({"deletions": [], "entities": [_entity(BODY, "airframe", _time(), True, arrows=arrows, lines=[arms])]})
+    arrows = [
+        {
+            "pose": {"position": _xyz(*(arm_length * c for c in corner)), "orientation": _quaternion()},
+            "shaft_length": _SLOT,
+            "shaft_diameter": 0.08 * arm_length,
+            "head_length": 0.25 * arm_length,
+            "head_diameter": 0.2 * arm_length,
+            "color": THRUST_COLOR,
+        }
+        for corner in ROTOR_POSITIONS
+    ]
+    arms = _line(
+        _point_list(arm_length * np.array(ROTOR_POSITIONS)[[0, 2, 1, 3]]), ARM_COLOR, 4.0, line_type=2
+    )
+    return _template(
+        {"deletions": [], "entities": [_entity(BODY, "airframe", _time(), True, arrows=arrows, lines=[arms])]}
+    )
 
 
-def airframe_messages(t_ns: list[int], inputs: np.ndarray, arm_length: float, hover_thrust: float) -> list[bytes]:
+def airframe_messages(
+    t_ns: list[int], inputs: np.ndarray, arm_length: float, hover_thrust: float
+) -> list[bytes]:
     """``/scene/airframe``: per sample the arms and the four thrust arrows from (K, 4) rotor thrust
     deviations u (N), their lengths (F_i + hover_thrust) * arm_length / hover_thrust (m)."""
     thrust = np.asarray(inputs, dtype=float) + hover_thrust

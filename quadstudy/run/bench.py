@@ -63,14 +63,51 @@ from quadstudy.run.replay import raw_solve_times
 from quadstudy.run.simulate import case_models, simulate
 from quadstudy.study.case import CaseSpec
 
-ROW_KEYS = ("backend", "N", "median_us", "p90_us", "p99_us", "max_us", "qp_share", "max_dev", "floor_median_us",
-            "ratio", "qp_median_us", "qp_p99_us", "raw_qp_median_us", "qp_overhead", "warm_share",
-            "numpy_floor_median_us", "first_solve_us", "setup_ms", "steps", "mass", "status", "repeats")
+ROW_KEYS = (
+    "backend",
+    "N",
+    "median_us",
+    "p90_us",
+    "p99_us",
+    "max_us",
+    "qp_share",
+    "max_dev",
+    "floor_median_us",
+    "ratio",
+    "qp_median_us",
+    "qp_p99_us",
+    "raw_qp_median_us",
+    "qp_overhead",
+    "warm_share",
+    "numpy_floor_median_us",
+    "first_solve_us",
+    "setup_ms",
+    "steps",
+    "mass",
+    "status",
+    "repeats",
+)
 #: The keys ``--repeat`` takes the median of (the ratio is recomputed from the medians).
-TIME_KEYS = ("median_us", "p90_us", "p99_us", "max_us", "floor_median_us", "qp_median_us", "qp_p99_us",
-             "raw_qp_median_us", "numpy_floor_median_us", "first_solve_us", "setup_ms")
-REFERENCE_SETTINGS = {"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12, "tol_ktratio": 1e-9,
-                      "verbose": False}
+TIME_KEYS = (
+    "median_us",
+    "p90_us",
+    "p99_us",
+    "max_us",
+    "floor_median_us",
+    "qp_median_us",
+    "qp_p99_us",
+    "raw_qp_median_us",
+    "numpy_floor_median_us",
+    "first_solve_us",
+    "setup_ms",
+)
+REFERENCE_SETTINGS = {
+    "tol_gap_abs": 1e-12,
+    "tol_gap_rel": 1e-12,
+    "tol_feas": 1e-12,
+    "tol_ktratio": 1e-9,
+    "verbose": False,
+}
 
 
 #: Bench names that select an MPC formulation besides the backend: ``proxsuite-sparse``; or the
@@ -102,10 +139,17 @@ def bench_case(backend: str, horizon: int, steps: int, mass: float) -> CaseSpec:
         controller["formulation"] = formulation
     if solver:
         controller["solver_settings"] = {"solver": solver}
-    return CaseSpec.model_validate({
-        "id": f"bench-{backend}-N{horizon}", "study": "bench", "parameters": {"mass": mass},
-        "reference": {"kind": "path3d"}, "controller": controller, "duration": 0.2 * (steps - 1), **plant,
-    })
+    return CaseSpec.model_validate(
+        {
+            "id": f"bench-{backend}-N{horizon}",
+            "study": "bench",
+            "parameters": {"mass": mass},
+            "reference": {"kind": "path3d"},
+            "controller": controller,
+            "duration": 0.2 * (steps - 1),
+            **plant,
+        }
+    )
 
 
 class FloorController(Controller):
@@ -162,20 +206,30 @@ def run_one(backend: str, horizon: int, steps: int = 100, mass: float = 20.0) ->
     max_dev = None
     if hover:
         reference = reference_inputs(case, trajectory.state)
-        max_dev = float(np.abs(trajectory.input - reference).max() / max(float(np.abs(reference).max()), 1e-300))
+        max_dev = float(
+            np.abs(trajectory.input - reference).max() / max(float(np.abs(reference).max()), 1e-300)
+        )
     row = {
-        "backend": backend, "N": horizon,
-        "median_us": float(np.median(rest)), "p90_us": float(np.percentile(rest, 90)),
-        "p99_us": float(np.percentile(rest, 99)), "max_us": float(rest.max()),
+        "backend": backend,
+        "N": horizon,
+        "median_us": float(np.median(rest)),
+        "p90_us": float(np.percentile(rest, 90)),
+        "p99_us": float(np.percentile(rest, 99)),
+        "max_us": float(rest.max()),
         "qp_share": float(solved.mean()),
         "qp_median_us": float(np.median(qp_rest)) if len(qp_rest) else None,
         "qp_p99_us": float(np.percentile(qp_rest, 99)) if len(qp_rest) else None,
         "raw_qp_median_us": float(np.median(raw_us[1:])) if raw_us is not None and len(raw_us) > 1 else None,
         "warm_share": float(np.mean(solved & (trajectory.solver_iterations == 0))),
         "max_dev": max_dev,
-        "floor_median_us": float(np.median(floor_us)), "numpy_floor_median_us": float(np.median(numpy_floor_us)),
+        "floor_median_us": float(np.median(floor_us)),
+        "numpy_floor_median_us": float(np.median(numpy_floor_us)),
         "first_solve_us": float(times[first]) if first is not None else None,
-        "setup_ms": setup_ms, "steps": trajectory.samples, "mass": mass, "status": trajectory.status, "repeats": 1,
+        "setup_ms": setup_ms,
+        "steps": trajectory.samples,
+        "mass": mass,
+        "status": trajectory.status,
+        "repeats": 1,
     }
     _derived(row)
     return {key: row[key] for key in ROW_KEYS}
@@ -223,8 +277,17 @@ def reference_inputs(case: CaseSpec, states: np.ndarray) -> np.ndarray:
     _, model = case_models(case)
     horizon = case.controller.horizon
     problem = MPCProblem.of(case.controller, model)
-    data = sparse_mpc(problem.a, problem.b, problem.stage, problem.terminal, problem.input_weight, horizon,
-                      problem.input_bound, problem.angle_bounds, ANGLE_INDEX)
+    data = sparse_mpc(
+        problem.a,
+        problem.b,
+        problem.stage,
+        problem.terminal,
+        problem.input_weight,
+        horizon,
+        problem.input_bound,
+        problem.angle_bounds,
+        ANGLE_INDEX,
+    )
     n_u, n_eq, n_in = data.n_u, data.dynamics.shape[0], data.rows.shape[0]
     cones = [clarabel.ZeroConeT(n_eq)] + ([clarabel.NonnegativeConeT(2 * n_in)] if n_in else [])
     matrix = sparse.vstack([data.dynamics, data.rows, -data.rows], format="csc")
@@ -234,9 +297,17 @@ def reference_inputs(case: CaseSpec, states: np.ndarray) -> np.ndarray:
         setattr(settings, key, value)
     out = np.zeros((len(states), n_u))
     for k, x in enumerate(states):
-        x_ref = case.reference.states(case.sample_time * np.arange(k + 1, k + 1 + horizon), case.controller.velocity_reference)
-        solution = clarabel.DefaultSolver(sparse.triu(data.hessian, format="csc"), data.gradient(x_ref), matrix,
-                                          np.concatenate([data.equality_rhs(x), limits]), cones, settings).solve()
+        x_ref = case.reference.states(
+            case.sample_time * np.arange(k + 1, k + 1 + horizon), case.controller.velocity_reference
+        )
+        solution = clarabel.DefaultSolver(
+            sparse.triu(data.hessian, format="csc"),
+            data.gradient(x_ref),
+            matrix,
+            np.concatenate([data.equality_rhs(x), limits]),
+            cones,
+            settings,
+        ).solve()
         out[k] = np.asarray(solution.x)[:n_u]
     return out
 
@@ -252,8 +323,14 @@ def run_repeated(backend: str, horizon: int, steps: int = 100, mass: float = 20.
     return row
 
 
-def run_bench(backends: list[str], horizons: list[int], steps: int = 100, mass: float = 20.0,
-              on_row=None, repeats: int = 1) -> list[dict]:
+def run_bench(
+    backends: list[str],
+    horizons: list[int],
+    steps: int = 100,
+    mass: float = 20.0,
+    on_row=None,
+    repeats: int = 1,
+) -> list[dict]:
     """Every (backend, N) row, backends outermost."""
     rows = []
     for backend in backends:
@@ -268,9 +345,12 @@ def run_bench(backends: list[str], horizons: list[int], steps: int = 100, mass: 
 def format_table(rows: list[dict]) -> str:
     """A markdown table of the rows (times in us, ratio = median / floor median, qp overhead = qp median /
     raw qp median)."""
-    header = ("| backend | N | median us | p90 us | p99 us | max us | x floor | qp share | qp median us | qp p99 us "
-              "| raw qp median us | qp overhead | first solve us | max_dev | floor us | numpy floor us |")
+    header = (
+        "| backend | N | median us | p90 us | p99 us | max us | x floor | qp share | qp median us | qp p99 us "
+        "| raw qp median us | qp overhead | first solve us | max_dev | floor us | numpy floor us |"
+    )
     lines = [header, "|" + "---|" * (header.count("|") - 1)]
+
     def optional(value, spec: str = ".0f") -> str:
         return "-" if value is None else format(value, spec)
 
@@ -283,5 +363,6 @@ def format_table(rows: list[dict]) -> str:
             f"| {row['max_us']:.1f} | {row['ratio']:.1f} | {row['qp_share']:.2f} | {optional(row['qp_median_us'])} "
             f"| {optional(row['qp_p99_us'])} | {optional(row['raw_qp_median_us'], '.1f')} "
             f"| {optional(row['qp_overhead'], '.2f')} | {optional(row['first_solve_us'])} | {deviation(row['max_dev'])} "
-            f"| {row['floor_median_us']:.2f} | {row['numpy_floor_median_us']:.2f} |")
+            f"| {row['floor_median_us']:.2f} | {row['numpy_floor_median_us']:.2f} |"
+        )
     return "\n".join(lines) + "\n"

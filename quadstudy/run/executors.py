@@ -105,9 +105,11 @@ def _exit_with_parent(parent: int) -> None:
 
 def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int, Any]]:
     """Run ``function`` over ``items`` in ``jobs`` worker processes (see the module docstring)."""
+
     def new_pool() -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_start_worker)
+        return ProcessPoolExecutor(
+            max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker
+        )
 
     window, pending, cursor = 2 * jobs, {}, 0
     pool = new_pool()
@@ -182,12 +184,16 @@ def connect_dask(address: str):
         from distributed.comm import get_address_host, parse_address
         from distributed.comm.registry import get_backend
     except ModuleNotFoundError:
-        raise ExecutorError("--executor dask needs dask.distributed: pip install '.[dask]' in the quadstudy checkout") from None
+        raise ExecutorError(
+            "--executor dask needs dask.distributed: pip install '.[dask]' in the quadstudy checkout"
+        ) from None
     try:
         get_backend(parse_address(address)[0])
         get_address_host(address)
     except (ValueError, TypeError) as error:
-        raise ExecutorError(f"--scheduler {address!r}: not a Dask address ({error}); e.g. tcp://host:8786") from None
+        raise ExecutorError(
+            f"--scheduler {address!r}: not a Dask address ({error}); e.g. tcp://host:8786"
+        ) from None
     built: dict[str, Any] = {}
 
     def build() -> None:
@@ -202,7 +208,9 @@ def connect_dask(address: str):
     if "client" in built:
         return built["client"]
     why = f"{type(built['error']).__name__}: {built['error']}" if "error" in built else "no handshake"
-    raise ExecutorError(f"--scheduler: no Dask scheduler answers at {address!r} within {CONNECT_TIMEOUT:g} s ({why})")
+    raise ExecutorError(
+        f"--scheduler: no Dask scheduler answers at {address!r} within {CONNECT_TIMEOUT:g} s ({why})"
+    )
 
 
 def close_dask(client) -> None:
@@ -235,11 +243,13 @@ def dask(function: Callable, items: list, client) -> Iterator[tuple[int, Any]]:
     def lost(error: BaseException | None) -> SchedulerLost:
         first = str(error).strip().splitlines()[0] if error is not None and str(error).strip() else ""
         why = f" ({type(error).__name__}: {first})" if error is not None else ""
-        return SchedulerLost(f"--scheduler {client.scheduler.address}: the Dask scheduler stopped answering{why}")
+        return SchedulerLost(
+            f"--scheduler {client.scheduler.address}: the Dask scheduler stopped answering{why}"
+        )
 
     cursor = min(window, len(items))
     quiet = logging.getLogger("distributed.client")  # a lost scheduler is said in one line by the run,
-    level = quiet.level                                 # not in the client's log tracebacks
+    level = quiet.level  # not in the client's log tracebacks
     quiet.setLevel(logging.CRITICAL)
     try:
         completed = as_completed([submit(index) for index in range(cursor)], loop=client.loop)

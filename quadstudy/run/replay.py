@@ -37,8 +37,14 @@ def _daqp(qp: CondensedQP, settings: dict) -> RawSolver:
     size = len(qp.upper0) + (n if box else 0)
     model = daqp.Model()
     model.settings = {**model.settings, **DEFAULT_SETTINGS, **_without(settings, OWN_SETTINGS)}
-    model.setup(np.array(structure.hessian), np.zeros(n), np.array(structure.constraints), np.zeros(size),
-                np.zeros(size), np.zeros(size, dtype=np.int32))
+    model.setup(
+        np.array(structure.hessian),
+        np.zeros(n),
+        np.array(structure.constraints),
+        np.zeros(size),
+        np.zeros(size),
+        np.zeros(size, dtype=np.int32),
+    )
     cold = np.zeros(size, dtype=np.int32)
 
     def prepare(g, lower, upper):  # DAQP's simple bounds (the box) come first
@@ -64,7 +70,9 @@ def _proxsuite(qp: CondensedQP, settings: dict) -> RawSolver:
     solver = proxsuite.proxqp.dense.QP(n, 0, m, structure.box)
     apply_settings(solver.settings, {**DEFAULT_SETTINGS, **_without(settings, OWN_SETTINGS)})
     box = (np.full(n, -np.inf), np.full(n, np.inf)) if structure.box else ()
-    solver.init(structure.hessian, np.zeros(n), None, None, structure.constraints, np.zeros(m), np.zeros(m), *box)
+    solver.init(
+        structure.hessian, np.zeros(n), None, None, structure.constraints, np.zeros(m), np.zeros(m), *box
+    )
     bounds = {} if qp.box_bound is None else {"l_box": -qp.box_bound, "u_box": qp.box_bound}
 
     def prepare(g, lower, upper):
@@ -86,8 +94,9 @@ def _without(settings: dict, own: dict) -> dict:
     return {key: value for key, value in settings.items() if key not in own}
 
 
-def raw_solve_times(backend: str, qp: CondensedQP, settings: dict,
-                    vectors: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> np.ndarray | None:
+def raw_solve_times(
+    backend: str, qp: CondensedQP, settings: dict, vectors: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+) -> np.ndarray | None:
     """(len(vectors),) us of each raw solve of the QPs (g, l, u) in order, or None for a backend
     without a raw replay (cvxpy: a modelling layer, not a solver)."""
     if backend not in RAW_SOLVERS:

@@ -101,10 +101,20 @@ def failed_trajectory(message: str) -> Trajectory:
     """An empty trajectory standing for a case that raised before producing samples."""
     empty = np.zeros((0, 12))
     return Trajectory(
-        time=np.zeros(0), state=empty, reference=np.zeros((0, 4)), input=np.zeros((0, 4)),
-        disturbance=np.zeros((0, 3)), solver_status=[], solver_iterations=np.zeros(0, dtype=int),
-        solve_time_us=np.zeros(0), cost=np.zeros(0), qp_solved=np.zeros(0, dtype=bool),
-        active_constraints=np.zeros(0, dtype=int), stage_cost=np.zeros(0), status="failed", message=message,
+        time=np.zeros(0),
+        state=empty,
+        reference=np.zeros((0, 4)),
+        input=np.zeros((0, 4)),
+        disturbance=np.zeros((0, 3)),
+        solver_status=[],
+        solver_iterations=np.zeros(0, dtype=int),
+        solve_time_us=np.zeros(0),
+        cost=np.zeros(0),
+        qp_solved=np.zeros(0, dtype=bool),
+        active_constraints=np.zeros(0, dtype=int),
+        stage_cost=np.zeros(0),
+        status="failed",
+        message=message,
     )
 
 
@@ -135,7 +145,9 @@ def compute_case(case: CaseSpec) -> CaseResult:
 def _result(case: CaseSpec, trajectory: Trajectory) -> CaseResult:
     row_text = row_to_json(_summary(case, trajectory))
     record = {"case_hash": case.content_hash(), "summary_row": row_text}
-    log = encode_case_log(trajectory, case.definition(), package_versions(), extra_metadata={RUN_RECORD: record})
+    log = encode_case_log(
+        trajectory, case.definition(), package_versions(), extra_metadata={RUN_RECORD: record}
+    )
     return CaseResult(_outcome(case, trajectory.status, trajectory.message, row_from_json(row_text)), log)
 
 
@@ -209,8 +221,13 @@ def run_study(
         raise ValueError("resume needs a results folder to reuse logs from")
     client = _dask_client(options) if options.executor == "dask" else None
     try:
-        out_dir = None if out_root is None else prepare_study_folder(
-            out_root, study.name, [SUMMARY_FILE, *(log_path(Path(), case.id).name for case in cases)])
+        out_dir = (
+            None
+            if out_root is None
+            else prepare_study_folder(
+                out_root, study.name, [SUMMARY_FILE, *(log_path(Path(), case.id).name for case in cases)]
+            )
+        )
         outcomes = _run_cases(cases, out_dir, options, client, on_case, on_log)
     finally:
         if client is not None:
@@ -220,7 +237,9 @@ def run_study(
     return outcomes
 
 
-def _run_cases(cases, out_dir: Path | None, options: RunOptions, client, on_case, on_log) -> list[CaseOutcome]:
+def _run_cases(
+    cases, out_dir: Path | None, options: RunOptions, client, on_case, on_log
+) -> list[CaseOutcome]:
     """The outcomes of ``cases``, reused (``--resume``) or computed; ``RunStopped`` when the run stops
     early, after writing the summary of what is written."""
     outcomes: list[CaseOutcome | None] = [None] * len(cases)
@@ -239,7 +258,9 @@ def _run_cases(cases, out_dir: Path | None, options: RunOptions, client, on_case
     return outcomes
 
 
-def _compute_missing(cases, outcomes, out_dir: Path | None, options: RunOptions, client, on_case, on_log) -> None:
+def _compute_missing(
+    cases, outcomes, out_dir: Path | None, options: RunOptions, client, on_case, on_log
+) -> None:
     """Compute the cases without an outcome and write their logs in batches (``LogBatch``); an
     outcome is filled in, and ``on_case`` called, once its log is durable (at once without a folder)."""
     todo = [index for index, outcome in enumerate(outcomes) if outcome is None]
@@ -249,6 +270,7 @@ def _compute_missing(cases, outcomes, out_dir: Path | None, options: RunOptions,
             outcomes[index] = outcome
             if on_case:
                 on_case(outcome)
+
         return done
 
     results = _results([cases[i] for i in todo], options, client)
@@ -297,8 +319,10 @@ def _dask_client(options: RunOptions):
     for worker, versions in executors.worker_versions(client).items():
         differ = sorted(name for name in set(mine) | set(versions) if mine.get(name) != versions.get(name))
         if differ:
-            options.notes.append(f"worker {worker} has other versions of {', '.join(differ)} than this machine; "
-                                 "each log records the versions that computed it")
+            options.notes.append(
+                f"worker {worker} has other versions of {', '.join(differ)} than this machine; "
+                "each log records the versions that computed it"
+            )
     return client
 
 
@@ -323,6 +347,17 @@ def total_fallback_steps(outcomes: Iterable[CaseOutcome]) -> tuple[int, int]:
     return sum(counts), sum(count > 0 for count in counts)
 
 
-__all__ = ["CaseOutcome", "CaseResult", "RunOptions", "RUN_RECORD", "run_study", "compute_case",
-           "reusable_outcome", "with_backend", "failed_trajectory", "summary_text", "write_summary",
-           "total_fallback_steps"]
+__all__ = [
+    "CaseOutcome",
+    "CaseResult",
+    "RunOptions",
+    "RUN_RECORD",
+    "run_study",
+    "compute_case",
+    "reusable_outcome",
+    "with_backend",
+    "failed_trajectory",
+    "summary_text",
+    "write_summary",
+    "total_fallback_steps",
+]

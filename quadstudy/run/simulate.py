@@ -46,7 +46,9 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     samples = case.samples
     plant_model, controller_model = case_models(case)
     times = case.sample_time * np.arange(samples)
-    forces, impulses = sampled_forces(case.disturbances, times, plant_model.params.mass * plant_model.params.gravity)
+    forces, impulses = sampled_forces(
+        case.disturbances, times, plant_model.params.mass * plant_model.params.gravity
+    )
     noise = measurement_noise(case, samples)
     controller = case.controller.build() if controller is None else controller
     log = StepLog.empty(samples)
@@ -80,7 +82,9 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
             log.active_constraints[k] = law.rotors_at_bound(inputs[k])
         if k == samples - 1:
             break
-        augmented = plant.advance(augmented, action.u, NO_RATE if action.rate is None else action.rate, forces[k])
+        augmented = plant.advance(
+            augmented, action.u, NO_RATE if action.rate is None else action.rate, forces[k]
+        )
         bad = _divergence(augmented[:N_STATES], case.divergence_limit)
         if bad:
             reached, status = k + 1, "diverged"
@@ -93,11 +97,15 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
             break
         within = within or not error
     controller.finish()
-    trajectory = _trajectory(times, states, inputs, forces, measured, log, solve_time, case, reached, status, message)
+    trajectory = _trajectory(
+        times, states, inputs, forces, measured, log, solve_time, case, reached, status, message
+    )
     if status == "ok" and not _error_is_finite(trajectory):  # an RMSE of inf is no result
         trajectory.status = "failed"
-        trajectory.message = ("the tracking error overflows (its square is not a finite float): the reference is "
-                              "beyond what the simulation can compare")
+        trajectory.message = (
+            "the tracking error overflows (its square is not a finite float): the reference is "
+            "beyond what the simulation can compare"
+        )
     trajectory.solver_settings = controller.solver_settings
     return trajectory
 
@@ -134,10 +142,19 @@ def _lost(position: np.ndarray, reference: np.ndarray, limit: float | None) -> s
 def _trajectory(times, states, inputs, forces, measured, log, solve_time, case, reached, status, message):
     keep = slice(0, reached)
     return Trajectory(
-        time=times[keep], state=states[keep], reference=case.reference.outputs(times)[keep], input=inputs[keep],
-        disturbance=forces[keep], measurement=None if measured is None else measured[keep],
-        solver_status=[str(s) for s in log.status[keep]], solver_iterations=log.iterations[keep],
-        solve_time_us=solve_time[keep], cost=log.cost[keep], qp_solved=log.qp_solved[keep],
-        active_constraints=log.active_constraints[keep], stage_cost=log.stage_cost[keep],
-        status=status, message=message,
+        time=times[keep],
+        state=states[keep],
+        reference=case.reference.outputs(times)[keep],
+        input=inputs[keep],
+        disturbance=forces[keep],
+        measurement=None if measured is None else measured[keep],
+        solver_status=[str(s) for s in log.status[keep]],
+        solver_iterations=log.iterations[keep],
+        solve_time_us=solve_time[keep],
+        cost=log.cost[keep],
+        qp_solved=log.qp_solved[keep],
+        active_constraints=log.active_constraints[keep],
+        stage_cost=log.stage_cost[keep],
+        status=status,
+        message=message,
     )

@@ -40,6 +40,7 @@ class RunStopped(QuadstudyError):
 def sigterm_raises() -> Iterator[None]:
     """Inside the block SIGTERM raises ``Terminated`` in the main thread (so the run stops as it
     does on Ctrl-C); the previous handler is restored after it."""
+
     def handler(signum, frame):
         raise Terminated()
 

@@ -7,7 +7,7 @@ sees either. Magnitudes are in newtons, or in multiples of the weight m g with `
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -26,11 +26,13 @@ def at_or_after(t: np.ndarray, instant: float) -> np.ndarray:
 class _Force(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    direction: Union[Literal["x", "y", "z"], tuple[float, float, float]] = Field(
-        "x", description="world axis x, y or z, or a vector [dx, dy, dz] (normalised)")
+    direction: Literal["x", "y", "z"] | tuple[float, float, float] = Field(
+        "x", description="world axis x, y or z, or a vector [dx, dy, dz] (normalised)"
+    )
     magnitude: float = Field(description="N, or multiples of m g with units: weight")
     units: Literal["newton", "weight"] = Field(
-        "newton", description="newton: magnitude in N; weight: in multiples of the plant's m g")
+        "newton", description="newton: magnitude in N; weight: in multiples of the plant's m g"
+    )
 
     @field_validator("direction")
     @classmethod
@@ -41,7 +43,9 @@ class _Force(BaseModel):
 
     def vector(self, weight: float) -> np.ndarray:
         """Unit direction times magnitude (N), (3,). ``weight`` = m g (N)."""
-        direction = np.asarray(AXIS_VECTORS[self.direction] if isinstance(self.direction, str) else self.direction)
+        direction = np.asarray(
+            AXIS_VECTORS[self.direction] if isinstance(self.direction, str) else self.direction
+        )
         scale = self.magnitude * (weight if self.units == "weight" else 1.0)
         return scale * direction / np.linalg.norm(direction)
 
@@ -114,9 +118,7 @@ class ImpulseForce(_Force):
         return np.outer(hit, self.vector(weight))
 
 
-Disturbance = Annotated[
-    Union[PulseForce, StepForce, SineForce, ImpulseForce], Field(discriminator="kind")
-]
+Disturbance = Annotated[PulseForce | StepForce | SineForce | ImpulseForce, Field(discriminator="kind")]
 
 
 class MeasurementNoise(BaseModel):
@@ -126,9 +128,12 @@ class MeasurementNoise(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     std: float = Field(gt=0, description="standard deviation, in each state's own unit (m, rad, m/s, rad/s)")
-    states: list[Literal["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot", "p", "q", "r"]] = Field(
-        default=["x", "y", "z", "psi"], min_length=1,
-        description="the measured states the noise is added to (default: the outputs x, y, z, psi)"
+    states: list[Literal["x", "y", "z", "phi", "theta", "psi", "xdot", "ydot", "zdot", "p", "q", "r"]] = (
+        Field(
+            default=["x", "y", "z", "psi"],
+            min_length=1,
+            description="the measured states the noise is added to (default: the outputs x, y, z, psi)",
+        )
     )
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from functools import cached_property
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationInfo, model_validator
@@ -103,7 +103,9 @@ class ChirpReference(_Reference):
     def accelerations(self, t):
         acc, phase = np.zeros((len(t), 3)), self.rate * np.square(t)
         if self.axis != "psi":
-            acc[:, AXES[self.axis]] = self.amplitude * 2 * self.rate * (np.cos(phase) - 2 * phase * np.sin(phase))
+            acc[:, AXES[self.axis]] = (
+                self.amplitude * 2 * self.rate * (np.cos(phase) - 2 * phase * np.sin(phase))
+            )
         return acc
 
 
@@ -116,15 +118,21 @@ class PathReference(_Reference):
 
     def outputs(self, t):
         t = np.asarray(t, dtype=float)
-        return np.column_stack([self.x_amplitude * np.sin(t), t * np.cos(t), self.climb_rate * t, np.zeros_like(t)])
+        return np.column_stack(
+            [self.x_amplitude * np.sin(t), t * np.cos(t), self.climb_rate * t, np.zeros_like(t)]
+        )
 
     def velocities(self, t):
         t = np.asarray(t, dtype=float)
-        return np.column_stack([self.x_amplitude * np.cos(t), np.cos(t) - t * np.sin(t), np.full_like(t, self.climb_rate)])
+        return np.column_stack(
+            [self.x_amplitude * np.cos(t), np.cos(t) - t * np.sin(t), np.full_like(t, self.climb_rate)]
+        )
 
     def accelerations(self, t):
         t = np.asarray(t, dtype=float)
-        return np.column_stack([-self.x_amplitude * np.sin(t), -2 * np.sin(t) - t * np.cos(t), np.zeros_like(t)])
+        return np.column_stack(
+            [-self.x_amplitude * np.sin(t), -2 * np.sin(t) - t * np.cos(t), np.zeros_like(t)]
+        )
 
 
 class CircleReference(_Reference):
@@ -141,8 +149,14 @@ class CircleReference(_Reference):
         t = np.asarray(t, dtype=float)
         angle = self.rate * t
         cx, cy, cz = self.centre
-        return np.column_stack([cx + self.radius * np.cos(angle), cy + self.radius * np.sin(angle),
-                                cz + self.climb_rate * t, np.zeros_like(t)])
+        return np.column_stack(
+            [
+                cx + self.radius * np.cos(angle),
+                cy + self.radius * np.sin(angle),
+                cz + self.climb_rate * t,
+                np.zeros_like(t),
+            ]
+        )
 
     def velocities(self, t):
         t = np.asarray(t, dtype=float)
@@ -172,8 +186,14 @@ class Figure8Reference(_Reference):
     def outputs(self, t):
         t = np.asarray(t, dtype=float)
         w = self.rate
-        return np.column_stack([self.x_amplitude * np.sin(w * t), self.y_amplitude * np.sin(2 * w * t),
-                                self.height + self.climb_rate * t, np.zeros_like(t)])
+        return np.column_stack(
+            [
+                self.x_amplitude * np.sin(w * t),
+                self.y_amplitude * np.sin(2 * w * t),
+                self.height + self.climb_rate * t,
+                np.zeros_like(t),
+            ]
+        )
 
     def velocities(self, t):
         t = np.asarray(t, dtype=float)
@@ -186,7 +206,10 @@ class Figure8Reference(_Reference):
         """(-a w^2 sin(w t), -4 b w^2 sin(2 w t), 0) (the climb is steady)."""
         t = np.asarray(t, dtype=float)
         w = self.rate
-        x_acc, y_acc = -self.x_amplitude * w**2 * np.sin(w * t), -4 * self.y_amplitude * w**2 * np.sin(2 * w * t)
+        x_acc, y_acc = (
+            -self.x_amplitude * w**2 * np.sin(w * t),
+            -4 * self.y_amplitude * w**2 * np.sin(2 * w * t),
+        )
         return np.column_stack([x_acc, y_acc, np.zeros_like(t)])
 
 
@@ -199,8 +222,10 @@ def _increasing_times(points: list[Sample], what: str, key: str = "points") -> N
     """ValueError naming the first entry (``key[index]``) whose time does not increase."""
     for index in range(1, len(points)):
         if points[index][0] <= points[index - 1][0]:
-            raise ValueError(f"{what} times must increase strictly: {key}[{index}] t = {points[index][0]:g} "
-                             f"follows t = {points[index - 1][0]:g}")
+            raise ValueError(
+                f"{what} times must increase strictly: {key}[{index}] t = {points[index][0]:g} "
+                f"follows t = {points[index - 1][0]:g}"
+            )
 
 
 def _table(points: list[Sample]) -> tuple[np.ndarray, np.ndarray]:
@@ -273,8 +298,10 @@ class SplineReference(_Reference):
     kind: Literal["spline"] = Field(description="selects this reference: a cubic spline through timed points")
     points: list[Sample] = Field(min_length=2, description=POINTS_HELP)
     boundary: Literal["clamped", "natural", "not-a-knot"] = Field(
-        "clamped", description="end conditions: clamped (zero velocity at the first and last point), natural "
-        "(zero acceleration there) or not-a-knot (scipy's CubicSpline bc_type)")
+        "clamped",
+        description="end conditions: clamped (zero velocity at the first and last point), natural "
+        "(zero acceleration there) or not-a-knot (scipy's CubicSpline bc_type)",
+    )
 
     @model_validator(mode="after")
     def _times_increase(self):
@@ -308,10 +335,12 @@ class FileReference(_Reference):
 
     kind: Literal["file"] = Field(description="selects this reference: timed samples read from a CSV file")
     path: str = Field(description="CSV file with the header t,x,y,z,psi, relative to the study file")
-    interpolation: Literal["linear", "cubic"] = Field("linear", description="between samples: straight "
-                                                      "lines, or a cubic spline (not-a-knot)")
+    interpolation: Literal["linear", "cubic"] = Field(
+        "linear", description="between samples: straight lines, or a cubic spline (not-a-knot)"
+    )
     samples: SkipJsonSchema[list[Sample]] = Field(
-        default_factory=list, description="the file's rows, read on loading (not written in study files)")
+        default_factory=list, description="the file's rows, read on loading (not written in study files)"
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -357,8 +386,11 @@ def read_reference_csv(path: Path) -> list[list[float]]:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
         raise ValueError(f"cannot read {path}: {getattr(error, 'strerror', None) or error}") from None
-    lines = [(number, line.strip()) for number, line in enumerate(text.splitlines(), 1)
-             if line.strip() and not line.lstrip().startswith("#")]
+    lines = [
+        (number, line.strip())
+        for number, line in enumerate(text.splitlines(), 1)
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
     if not lines:
         raise ValueError(f"{path}: empty; expected the header {','.join(CSV_HEADER)} and one line per sample")
     number, header = lines[0]
@@ -381,7 +413,6 @@ def read_reference_csv(path: Path) -> list[list[float]]:
 
 
 Reference = Annotated[
-    Union[HoverReference, StepReference, ChirpReference, PathReference, CircleReference, Figure8Reference,
-          WaypointReference, SplineReference, FileReference],
+    HoverReference | StepReference | ChirpReference | PathReference | CircleReference | Figure8Reference | WaypointReference | SplineReference | FileReference,
     Field(discriminator="kind"),
 ]

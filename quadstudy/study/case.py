@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from typing import Literal, Union
+from typing import Literal
 
 from pydantic import (
     BaseModel,
@@ -41,27 +41,39 @@ class CaseSettings(BaseModel):
     # sample_time first: duration's check (a whole number of samples) reads it, and is reported at duration
     sample_time: PositiveFloat = Field(0.2, description="Ts (s)")
     duration: PositiveFloat = Field(20.0, validate_default=True, description="simulated time T (s)")
-    plant: PlantSpec = Field("linear", description="linear | nonlinear | rotorpy | {kind: rotorpy, aero, motor_lag}")
+    plant: PlantSpec = Field(
+        "linear", description="linear | nonlinear | rotorpy | {kind: rotorpy, aero, motor_lag}"
+    )
     parameters: ParameterOverrides = Field(
-        default_factory=ParameterOverrides, description="the plant: changes to Table 1 or to `vehicle`")
+        default_factory=ParameterOverrides, description="the plant: changes to Table 1 or to `vehicle`"
+    )
     initial_state: dict[StateName, float] = Field(
-        default_factory=dict, description="x(0) by state name: x y z (m), phi theta psi (rad), "
-        "xdot ydot zdot (m/s), p q r (rad/s); others 0")
+        default_factory=dict,
+        description="x(0) by state name: x y z (m), phi theta psi (rad), "
+        "xdot ydot zdot (m/s), p q r (rad/s); others 0",
+    )
     reference: Reference = Field(
-        default_factory=lambda: StepReference(kind="step"), description="what the outputs track (default: "
-        "the 1 m altitude step)")
+        default_factory=lambda: StepReference(kind="step"),
+        description="what the outputs track (default: the 1 m altitude step)",
+    )
     controller: ControllerSpec = Field(
-        default_factory=lambda: MPCSpec(kind="mpc"), description="the controller (default: the paper's MPC)")
+        default_factory=lambda: MPCSpec(kind="mpc"), description="the controller (default: the paper's MPC)"
+    )
     disturbances: list[Disturbance] = Field(
-        default_factory=list, description="external forces on the airframe (world frame); they add up")
+        default_factory=list, description="external forces on the airframe (world frame); they add up"
+    )
     noise: MeasurementNoise | None = Field(None, description="measurement noise; null: exact measurements")
     seed: NonNegativeInt = Field(0, description="seed of the case's random draws (measurement noise)")
     divergence_limit: PositiveFloat = Field(1e4, description="a state entry beyond this magnitude = diverged")
-    tracking_limit: Union[PositiveFloat, Literal["auto", "never"]] = Field(
-        "auto", description="a position error |p - p_ref| beyond this (m), after it was once within it, "
+    tracking_limit: PositiveFloat | Literal["auto", "never"] = Field(
+        "auto",
+        description="a position error |p - p_ref| beyond this (m), after it was once within it, "
         f"= lost; 'auto': {AUTO_TRACKING_LIMIT:g} m, except in the paper's setting (linear plant, the hover MPC "
-        "or a PID): never")
-    may_diverge: bool = Field(False, description="a diverged or lost case is a finding of the study, not a failure")
+        "or a PID): never",
+    )
+    may_diverge: bool = Field(
+        False, description="a diverged or lost case is a finding of the study, not a failure"
+    )
 
     @field_validator("plant", mode="before")
     @classmethod
@@ -79,8 +91,10 @@ class CaseSettings(BaseModel):
         if steps > MAX_SAMPLES:
             raise ValueError(f"duration / sample_time = {steps:.6g} exceeds {MAX_SAMPLES} samples")
         if round(steps) < 1 or abs(steps - round(steps)) > GRID_TOLERANCE * max(1.0, steps):
-            raise ValueError(f"duration {duration:g} s is not a whole number of sample times of {sample_time:g} s "
-                             f"(duration / sample_time = {steps:.6g})")
+            raise ValueError(
+                f"duration {duration:g} s is not a whole number of sample times of {sample_time:g} s "
+                f"(duration / sample_time = {steps:.6g})"
+            )
         return duration
 
     @property
@@ -107,10 +121,12 @@ class CaseSpec(CaseSettings):
     axes: dict[str, str] = Field(default_factory=dict)
 
     @model_validator(mode="after")
-    def _resolve(self) -> "CaseSpec":
+    def _resolve(self) -> CaseSpec:
         """Effective parameters resolved once, here (``resolution``): idempotent, so a definition read
         back from a log gives the same case."""
-        for name, value in resolved_fields(self.parameters, self.controller, self.plant, self.tracking_limit).items():
+        for name, value in resolved_fields(
+            self.parameters, self.controller, self.plant, self.tracking_limit
+        ).items():
             object.__setattr__(self, name, value)
         return self
 
@@ -141,7 +157,9 @@ class CaseSpec(CaseSettings):
         vehicle, reference = self.vehicle, self.reference
         angles = self.controller.angle_bounds if self.controller.kind == "mpc" else None
         time = fine_grid(self.duration, self.sample_time)
-        need = demand(time, reference.accelerations(time), reference.outputs(time)[:, 3], vehicle.mass, vehicle.gravity)
+        need = demand(
+            time, reference.accelerations(time), reference.outputs(time)[:, 3], vehicle.mass, vehicle.gravity
+        )
         return shortfall(need, vehicle.mass, vehicle.gravity, self.input_bound, angles)
 
     def definition(self) -> dict:

@@ -87,32 +87,47 @@ class Matrix(_Strict):
     error: leave the key out instead)."""
 
     controller: list[ControllerSpec] = Field(
-        default_factory=list, min_length=1,
-        description="whole controller entries (each replaces base.controller)")
+        default_factory=list,
+        min_length=1,
+        description="whole controller entries (each replaces base.controller)",
+    )
     reference: list[Reference] = Field(
-        default_factory=list, min_length=1,
-        description="whole reference entries (each replaces base.reference)")
+        default_factory=list,
+        min_length=1,
+        description="whole reference entries (each replaces base.reference)",
+    )
     horizon: list[PositiveInt] = Field(
-        default_factory=list, min_length=1,
-        description="the MPC's horizon N (samples; label N5, ...; a PID case ignores it)")
+        default_factory=list,
+        min_length=1,
+        description="the MPC's horizon N (samples; label N5, ...; a PID case ignores it)",
+    )
     disturbance: list[DisturbanceSet] = Field(
-        default_factory=list, min_length=1,
-        description="labelled force lists (each replaces base.disturbances)")
+        default_factory=list,
+        min_length=1,
+        description="labelled force lists (each replaces base.disturbances)",
+    )
     backend: list[Literal[tuple(REGISTRY)]] = Field(  # type: ignore[valid-type]
-        default_factory=list, min_length=1,
-        description="the MPC's QP backend (label: its name; a PID case ignores it)")
+        default_factory=list,
+        min_length=1,
+        description="the MPC's QP backend (label: its name; a PID case ignores it)",
+    )
     parameters: list[ParameterSet] = Field(
-        default_factory=list, min_length=1,
-        description="labelled Table 1 changes (merged into base.parameters)")
+        default_factory=list,
+        min_length=1,
+        description="labelled Table 1 changes (merged into base.parameters)",
+    )
     plant: list[PlantSpec] = Field(
-        default_factory=list, min_length=1, description="linear | nonlinear | rotorpy | {kind: rotorpy, ...}")
+        default_factory=list, min_length=1, description="linear | nonlinear | rotorpy | {kind: rotorpy, ...}"
+    )
 
     @field_validator("plant", mode="before")
     @classmethod
     def _plant_strings(cls, plants):
         return [plant_spec(plant) for plant in plants] if isinstance(plants, list) else plants
+
     seed: list[NonNegativeInt] = Field(
-        default_factory=list, min_length=1, description="seeds of the noise (label s0, s1, ...)")
+        default_factory=list, min_length=1, description="seeds of the noise (label s0, s1, ...)"
+    )
 
 
 class Override(_Strict):
@@ -130,11 +145,18 @@ class StudyFile(_Strict):
     study: Name = Field(description="output folder under the results root, and the case-id prefix")
     description: str = Field("", description="free text about the study, for its readers")
     profile: Name = Field("custom", description="label carried into every case and the report")
-    base: CaseSettings = Field(default_factory=CaseSettings, description="the settings every case starts from")
+    base: CaseSettings = Field(
+        default_factory=CaseSettings, description="the settings every case starts from"
+    )
     matrix: Matrix = Field(default_factory=Matrix, description="axes whose cartesian product gives the cases")
-    overrides: list[Override] = Field(default_factory=list, description="parameter changes per controller kind")
-    include: list[str] = Field(default_factory=list, description="other study files (relative to this one) to "
-                               "run as one study, instead of base and matrix")
+    overrides: list[Override] = Field(
+        default_factory=list, description="parameter changes per controller kind"
+    )
+    include: list[str] = Field(
+        default_factory=list,
+        description="other study files (relative to this one) to "
+        "run as one study, instead of base and matrix",
+    )
 
 
 def json_schema() -> dict:
@@ -177,20 +199,31 @@ class Study:
         condensing beyond ``PLAIN_CONDENSING_HORIZON``, references that ask for more than the vehicle
         has (``CaseSettings.reference_shortfall``), an altitude PID on a reference that moves in x, y, a
         reference that starts beyond ``tracking_limit``."""
-        return (self._plain_condensing_notes() + self._shortfall_notes() + self._altitude_pid_notes()
-                + self._far_start_notes())
+        return (
+            self._plain_condensing_notes()
+            + self._shortfall_notes()
+            + self._altitude_pid_notes()
+            + self._far_start_notes()
+        )
 
     def _far_start_notes(self) -> list[str]:
         """Cases whose reference starts farther than tracking_limit from the initial position: the limit
         holds only once the error is within it (``run.simulate``)."""
         import numpy as np
 
-        far = [case for case in self.cases if case.position_limit is not None and np.linalg.norm(
-            case.reference.outputs(np.zeros(1))[0, :3] - case.initial_vector()[:3]) > case.position_limit]
+        far = [
+            case
+            for case in self.cases
+            if case.position_limit is not None
+            and np.linalg.norm(case.reference.outputs(np.zeros(1))[0, :3] - case.initial_vector()[:3])
+            > case.position_limit
+        ]
         if not far:
             return []
-        return [f"{self.source}: {len(far)} case(s) (first: {far[0].id}) have a reference that starts more than "
-                f"tracking_limit from the initial position: the limit applies from the first sample within it"]
+        return [
+            f"{self.source}: {len(far)} case(s) (first: {far[0].id}) have a reference that starts more than "
+            f"tracking_limit from the initial position: the limit applies from the first sample within it"
+        ]
 
     def _shortfall_notes(self) -> list[str]:
         """One note per distinct shortfall: how many cases, the first, what the reference asks."""
@@ -198,7 +231,10 @@ class Study:
         for case in self.cases:
             if (short := case.reference_shortfall()) is not None:
                 groups.setdefault(f"the reference {case.reference.kind} {short.describe()}", []).append(case)
-        return [f"{self.source}: {len(cases)} case(s) (first: {cases[0].id}): {text}" for text, cases in groups.items()]
+        return [
+            f"{self.source}: {len(cases)} case(s) (first: {cases[0].id}): {text}"
+            for text, cases in groups.items()
+        ]
 
     def _altitude_pid_notes(self) -> list[str]:
         import numpy as np
@@ -212,20 +248,29 @@ class Study:
                 moving.append(case)
         if not moving:
             return []
-        return [f"{self.source}: {len(moving)} case(s) (first: {moving[0].id}) fly a PID with loops 'altitude' (the "
-                f"default, the paper's: z only) on a reference that moves in x or y, which it does not follow; "
-                f"loops 'position' flies x, y, z and heading"]
+        return [
+            f"{self.source}: {len(moving)} case(s) (first: {moving[0].id}) fly a PID with loops 'altitude' (the "
+            f"default, the paper's: z only) on a reference that moves in x or y, which it does not follow; "
+            f"loops 'position' flies x, y, z and heading"
+        ]
 
     def _plain_condensing_notes(self) -> list[str]:
-        plain = [case for case in self.cases if case.controller.kind == "mpc"
-                 and case.controller.condensing == "plain" and case.controller.horizon > PLAIN_CONDENSING_HORIZON]
+        plain = [
+            case
+            for case in self.cases
+            if case.controller.kind == "mpc"
+            and case.controller.condensing == "plain"
+            and case.controller.horizon > PLAIN_CONDENSING_HORIZON
+        ]
         if not plain:
             return []
         horizons = sorted({case.controller.horizon for case in plain})
-        return [f"{self.source}: {len(plain)} case(s) (first: {plain[0].id}) use condensing 'plain' at N = "
-                f"{', '.join(map(str, horizons))}: its Hessian's condition grows geometrically with N and its "
-                f"answers drift (u_0 off by 2e-8 at N = 20, 3e-7 at N = 30; at N = 40 the QP fails); "
-                f"condensing 'prestabilized' (the default) is the same QP, exact at any N"]
+        return [
+            f"{self.source}: {len(plain)} case(s) (first: {plain[0].id}) use condensing 'plain' at N = "
+            f"{', '.join(map(str, horizons))}: its Hessian's condition grows geometrically with N and its "
+            f"answers drift (u_0 off by 2e-8 at N = 20, 3e-7 at N = 30; at N = 40 the QP fails); "
+            f"condensing 'prestabilized' (the default) is the same QP, exact at any N"
+        ]
 
 
 #: How messages name a study given as data (``load_study(dict)``); its relative paths (``include``, a
@@ -233,8 +278,9 @@ class Study:
 DATA_SOURCE = Path("<dict>")
 
 
-def load_study(source: str | Path | Mapping[str, Any], limits: Limits = HARD_LIMITS,
-               inputs: InputLimits = INPUT_LIMITS) -> Study:
+def load_study(
+    source: str | Path | Mapping[str, Any], limits: Limits = HARD_LIMITS, inputs: InputLimits = INPUT_LIMITS
+) -> Study:
     """Read, validate and expand a study file (and the files it includes), or a mapping with a study
     file's keys. Raises ``StudyError`` with every problem of the files at once (``StudyLimitError``
     when it expands beyond ``limits``); ``inputs``: how large a file and a horizon may be."""
@@ -309,8 +355,9 @@ def _validate_spec(data: Any, problems: list[str], path: Path) -> StudyFile:
     return validate_data(StudyFile, data, path, problems, path.parent)
 
 
-def validate_data(model: type[BaseModel], data: dict, source: Path, problems: list[str] = (),
-                  directory: Path | None = None) -> Any:
+def validate_data(
+    model: type[BaseModel], data: dict, source: Path, problems: list[str] = (), directory: Path | None = None
+) -> Any:
     """``model`` from plain data, without coercion: a boolean or a string is not a number, a string or
     a number is not a boolean (``_coercions``); every number finite. ``StudyError`` with ``problems``
     (found while reading ``source``) and every problem of the data at once, each at its key.
@@ -345,7 +392,9 @@ def _coerced(item: dict) -> bool:
     value = item.get("input")
     if item["type"] in ("int_type", "float_type"):
         return isinstance(value, (bool, str))
-    return item["type"] == "bool_type" and isinstance(value, (int, float, str)) and not isinstance(value, bool)
+    return (
+        item["type"] == "bool_type" and isinstance(value, (int, float, str)) and not isinstance(value, bool)
+    )
 
 
 def _plain_scalar(value: Any) -> Any:
@@ -362,7 +411,9 @@ def _check_horizons(parts: list[tuple[StudyFile, Path]], inputs: InputLimits) ->
         given += [(f"matrix.controller[{i}].horizon", c) for i, c in enumerate(spec.matrix.controller)]
         horizons = [(key, c.horizon) for key, c in given if c.kind == "mpc"]
         horizons += [(f"matrix.horizon[{i}]", n) for i, n in enumerate(spec.matrix.horizon)]
-        lines += [f"{source}: {key}: {problem}" for key, n in horizons if (problem := inputs.horizon_problem(n))]
+        lines += [
+            f"{source}: {key}: {problem}" for key, n in horizons if (problem := inputs.horizon_problem(n))
+        ]
     if lines:
         raise StudyError(lines)
 
@@ -374,8 +425,9 @@ def _present_axes(spec: StudyFile) -> list[tuple[str, list]]:
 def _check_size(parts: list[tuple[StudyFile, Path]], path: Path, limits: Limits) -> None:
     """Refuse before expanding when the upper bound of the expansion (every combination a case) is
     beyond the limits (``Limits.problems``): a typo in a matrix must not keep the machine busy."""
-    combinations = [(math.prod(len(values) for _, values in _present_axes(part)), part.base.samples)
-                    for part, _ in parts]
+    combinations = [
+        (math.prod(len(values) for _, values in _present_axes(part)), part.base.samples) for part, _ in parts
+    ]
     cases, steps = sum(n for n, _ in combinations), sum(n * samples for n, samples in combinations)
     for bound in (limits, HARD_LIMITS):
         too_large = bound.problems(path, cases, steps, upper_bound=True)
@@ -391,7 +443,7 @@ def expand(spec: StudyFile, source: Path, profile: str, overrides: list[Override
     for combination in itertools.product(*(values for _, values in axes)):
         settings = spec.base.model_dump(exclude_unset=False)
         labels = {}
-        for (axis, _), value in zip(axes, combination):
+        for (axis, _), value in zip(axes, combination, strict=False):
             if _apply_axis(settings, axis, value):
                 labels[axis] = axis_label(axis, value)
         settings = _apply_overrides(settings, overrides)
@@ -400,13 +452,22 @@ def expand(spec: StudyFile, source: Path, profile: str, overrides: list[Override
             continue
         seen.add(case_id)
         if len(case_id) > MAX_ID_LENGTH:
-            raise StudyError([f"{source}: case id {case_id[:40]}... has {len(case_id)} characters, more than "
-                              f"{MAX_ID_LENGTH}: shorten the study name or labels (ids are file names)"])
+            raise StudyError(
+                [
+                    f"{source}: case id {case_id[:40]}... has {len(case_id)} characters, more than "
+                    f"{MAX_ID_LENGTH}: shorten the study name or labels (ids are file names)"
+                ]
+            )
         try:
-            cases.append(CaseSpec.model_validate({**settings, "id": case_id, "study": spec.study,
-                                                  "profile": profile, "axes": labels}))
+            cases.append(
+                CaseSpec.model_validate(
+                    {**settings, "id": case_id, "study": spec.study, "profile": profile, "axes": labels}
+                )
+            )
         except ValidationError as error:
-            raise StudyError(format_errors(source, error, settings, CaseSpec, prefix=f"case {case_id}")) from None
+            raise StudyError(
+                format_errors(source, error, settings, CaseSpec, prefix=f"case {case_id}")
+            ) from None
     return cases
 
 
@@ -430,8 +491,10 @@ def _check_axis_labels(axes: list[tuple[str, list]], source: Path) -> None:
         for index, value in enumerate(values):
             label = axis_label(axis, value)
             if label in first:
-                lines.append(f"{source}: matrix.{axis}[{index}]: label {label!r} repeats matrix.{axis}[{first[label]}]"
-                             + ("; give the entries distinct labels" if axis in ("controller", "reference") else ""))
+                lines.append(
+                    f"{source}: matrix.{axis}[{index}]: label {label!r} repeats matrix.{axis}[{first[label]}]"
+                    + ("; give the entries distinct labels" if axis in ("controller", "reference") else "")
+                )
             first.setdefault(label, index)
     if lines:
         raise StudyError(lines)
@@ -474,15 +537,22 @@ def _label(spec: BaseModel) -> str:
 def _apply_overrides(settings: dict, overrides: list[Override]) -> dict:
     for override in overrides:
         if settings["controller"]["kind"] == override.controller:
-            settings["parameters"] = {**settings["parameters"], **override.parameters.model_dump(exclude_none=True)}
+            settings["parameters"] = {
+                **settings["parameters"],
+                **override.parameters.model_dump(exclude_none=True),
+            }
     return settings
 
 
 def _check_unique(cases: list[CaseSpec], path: Path) -> None:
     duplicates = sorted(case_id for case_id, n in Counter(case.id for case in cases).items() if n > 1)
     if duplicates:
-        raise StudyError([f"{path}: two cases share the id {i!r}: give the included studies distinct names"
-                          for i in duplicates])
+        raise StudyError(
+            [
+                f"{path}: two cases share the id {i!r}: give the included studies distinct names"
+                for i in duplicates
+            ]
+        )
 
 
 def _check_rotorpy_cases(cases: list[CaseSpec], path: Path) -> None:
@@ -498,8 +568,10 @@ def _check_rotorpy_cases(cases: list[CaseSpec], path: Path) -> None:
         if importlib.util.find_spec("rotorpy") is None:
             raise StudyError([f"{where}: rotorpy is not installed (pip install 'quadstudy[rotorpy]')"])
         if case.controller.kind == "pid" and case.controller.mode == "continuous":
-            lines.append(f"{where}: holds each input over the sample interval, so a continuous-time controller "
-                         f"cannot act inside it: use the PID's mode: discrete")
+            lines.append(
+                f"{where}: holds each input over the sample interval, so a continuous-time controller "
+                f"cannot act inside it: use the PID's mode: discrete"
+            )
         if case.disturbances:
             lines.append(f"{where}: has no external-force input: leave out disturbances")
     if lines:
@@ -524,14 +596,17 @@ def _check_solver_settings(cases: list[CaseSpec], path: Path) -> None:
             continue
         tried.add(key)
         try:
-            backend = make_backend(controller.backend, QPStructure(np.eye(1), np.ones((1, 1)), False),
-                                   controller.solver_settings)
+            backend = make_backend(
+                controller.backend, QPStructure(np.eye(1), np.ones((1, 1)), False), controller.solver_settings
+            )
             status = backend.solve(np.zeros(1), -np.ones(1), np.ones(1), None, None).status
             problem = "" if status in USABLE else f"a one-variable test QP ends {status!r} with them"
         except (BackendError, TypeError, ValueError, RuntimeError, AttributeError) as error:
             problem = " ".join(str(error).split())[:200] or type(error).__name__
         if problem:
-            lines.append(f"{path}: case {case.id}: controller.solver_settings: {controller.backend} refuses "
-                         f"{controller.solver_settings}: {problem}")
+            lines.append(
+                f"{path}: case {case.id}: controller.solver_settings: {controller.backend} refuses "
+                f"{controller.solver_settings}: {problem}"
+            )
     if lines:
         raise StudyError(lines)

@@ -29,12 +29,16 @@ class Limits:
         collapses on expansion, by about half at most)."""
         bound, slack = ("up to ", 1 if self.hard else 2) if upper_bound else ("", 1)
         lines = []
-        for count, limit, what, option in ((cases, self.max_cases, "cases", "--max-cases"),
-                                           (steps, self.max_steps, "simulated steps", "--max-steps")):
+        for count, limit, what, option in (
+            (cases, self.max_cases, "cases", "--max-cases"),
+            (steps, self.max_steps, "simulated steps", "--max-steps"),
+        ):
             if limit is not None and count > slack * limit:
                 hint = "split the sweep into several study files" if self.hard else option
-                lines.append(f"{path}: the study expands to {bound}{count} {what}, more than the "
-                             f"{'hard ' if self.hard else ''}limit of {limit} ({hint})")
+                lines.append(
+                    f"{path}: the study expands to {bound}{count} {what}, more than the "
+                    f"{'hard ' if self.hard else ''}limit of {limit} ({hint})"
+                )
         return lines
 
 
@@ -86,9 +90,11 @@ class InputLimits:
         if horizon <= self.max_horizon:
             return None
         need = BYTES_PER_HORIZON_SQUARED * horizon**2 / 2**30
-        return (f"horizon {horizon} is more than the limit of {self.max_horizon} (--max-horizon): one case would "
-                f"need about {need:.3g} GiB of memory ({BYTES_PER_HORIZON_SQUARED} bytes x N^2), this machine has "
-                f"{machine_memory() / 2**30:.0f} GiB")
+        return (
+            f"horizon {horizon} is more than the limit of {self.max_horizon} (--max-horizon): one case would "
+            f"need about {need:.3g} GiB of memory ({BYTES_PER_HORIZON_SQUARED} bytes x N^2), this machine has "
+            f"{machine_memory() / 2**30:.0f} GiB"
+        )
 
 
 #: The defaults: this machine's horizon bound, the default size cap.

@@ -17,18 +17,35 @@ from pydantic import BaseModel, ValidationError
 from quadstudy.naming import NAME_PATTERN
 
 #: What a pydantic type error expected, in the study file's words.
-EXPECTED = {"int_type": "a whole number", "int_parsing": "a whole number", "int_from_float": "a whole number",
-            "float_type": "a number", "float_parsing": "a number", "finite_number": "a finite number",
-            "bool_type": "true or false", "bool_parsing": "true or false", "string_type": "a string",
-            "list_type": "a list", "tuple_type": "a list", "dict_type": "a mapping", "model_type": "a mapping",
-            "model_attributes_type": "a mapping", "none_required": "null"}
+EXPECTED = {
+    "int_type": "a whole number",
+    "int_parsing": "a whole number",
+    "int_from_float": "a whole number",
+    "float_type": "a number",
+    "float_parsing": "a number",
+    "finite_number": "a finite number",
+    "bool_type": "true or false",
+    "bool_parsing": "true or false",
+    "string_type": "a string",
+    "list_type": "a list",
+    "tuple_type": "a list",
+    "dict_type": "a mapping",
+    "model_type": "a mapping",
+    "model_attributes_type": "a mapping",
+    "none_required": "null",
+}
 #: Constraint errors: their wording from the error's context.
-BOUNDS = {"greater_than": "greater than {gt}", "greater_than_equal": "at least {ge}", "less_than": "less than {lt}",
-          "less_than_equal": "at most {le}"}
+BOUNDS = {
+    "greater_than": "greater than {gt}",
+    "greater_than_equal": "at least {ge}",
+    "less_than": "less than {lt}",
+    "less_than_equal": "at most {le}",
+}
 
 
-def format_errors(path: Path, error: ValidationError | list[dict], data: Any, root: type[BaseModel],
-                  prefix: str = "") -> list[str]:
+def format_errors(
+    path: Path, error: ValidationError | list[dict], data: Any, root: type[BaseModel], prefix: str = ""
+) -> list[str]:
     """One line per key with a problem: ``file: [prefix: ]key.path: problem``; ``error``: pydantic's,
     or some of its ``errors()``.
 
@@ -42,8 +59,11 @@ def format_errors(path: Path, error: ValidationError | list[dict], data: Any, ro
             key = f"{key}.kind".removeprefix("(top level).")
         by_key.setdefault(key, []).append(item)
     where = f"{prefix}: " if prefix else ""
-    lines = [f"{path}: {where}{key}: {message}" for key, items in by_key.items()
-             for message in dict.fromkeys(_describe_key(items, data, root))]
+    lines = [
+        f"{path}: {where}{key}: {message}"
+        for key, items in by_key.items()
+        for message in dict.fromkeys(_describe_key(items, data, root))
+    ]
     return list(dict.fromkeys(lines))
 
 
@@ -71,7 +91,13 @@ def _describe(item: dict, root: type[BaseModel]) -> str:
     if kind == "union_tag_not_found":
         kinds = [tag for model in _models_at(root, loc) for tag in _kinds(model)]
         return f"missing (kinds: {', '.join(kinds)})" if kinds else "missing"
-    if value is None and kind in ("list_type", "tuple_type", "dict_type", "model_type", "model_attributes_type"):
+    if value is None and kind in (
+        "list_type",
+        "tuple_type",
+        "dict_type",
+        "model_type",
+        "model_attributes_type",
+    ):
         return "empty (null): give a value or leave the key out"
     if kind in EXPECTED or kind == "literal_error":
         return f"expected {_expected(item)}, got {_got(value)}" + _suggest_literal([item], value)
@@ -79,14 +105,20 @@ def _describe(item: dict, root: type[BaseModel]) -> str:
         bounds = {name: f"{bound:g}" if isinstance(bound, float) else bound for name, bound in ctx.items()}
         return f"must be {BOUNDS[kind].format(**bounds)} (got {value!r})"
     if kind == "missing":
-        return f"entry [{loc[-1]}] is missing (too few entries)" if isinstance(loc[-1], int) else "missing (required)"
+        return (
+            f"entry [{loc[-1]}] is missing (too few entries)"
+            if isinstance(loc[-1], int)
+            else "missing (required)"
+        )
     if kind in ("too_short", "too_long"):
         bound = ctx.get("min_length") if kind == "too_short" else ctx.get("max_length")
         entries = "entry" if bound == 1 else "entries"
         return f"expected {'at least' if kind == 'too_short' else 'at most'} {bound} {entries}, got {ctx.get('actual_length')}"
     if kind == "string_pattern_mismatch" and ctx.get("pattern") == NAME_PATTERN:
-        return (f"{value!r} is not a name: letters, digits, '_' and '.', starting with a letter or digit "
-                "(names become parts of file names)")
+        return (
+            f"{value!r} is not a name: letters, digits, '_' and '.', starting with a letter or digit "
+            "(names become parts of file names)"
+        )
     if kind == "value_error":  # our own validators word their messages with the values
         return item["msg"].removeprefix("Value error, ")
     if "input" in item and not isinstance(value, (dict, list)):
@@ -113,8 +145,12 @@ def _got(value: Any) -> str:
 
 
 def _suggest_literal(items: list[dict], value: Any) -> str:
-    choices = [choice for item in items if item["type"] == "literal_error"
-               for choice in _quoted(item.get("ctx", {}).get("expected", ""))]
+    choices = [
+        choice
+        for item in items
+        if item["type"] == "literal_error"
+        for choice in _quoted(item.get("ctx", {}).get("expected", ""))
+    ]
     return _suggest(value, choices) if isinstance(value, str) else ""
 
 
@@ -156,6 +192,7 @@ def _key_path(loc: tuple, data: Any, keep_last: bool) -> str:
 
 
 # --- walking the schema -------------------------------------------------------------------------
+
 
 def _models_at(root: type[BaseModel], loc: tuple) -> list[type[BaseModel]]:
     """The models that may stand at ``loc`` (a pydantic error location) below ``root``."""

@@ -41,8 +41,13 @@ MAX_DEPTH = 50
 #: An integer with more digits is refused (Python itself stops at 4,300; no setting needs 20).
 MAX_INT_DIGITS = 100
 _CORE = "tag:yaml.org,2002:"
-_NON_REGULAR = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
-                (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+_NON_REGULAR = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
 
 
 class StudyError(QuadstudyError):
@@ -58,17 +63,22 @@ class _Refused(yaml.MarkedYAMLError):
 
 # --- YAML 1.2 core schema -----------------------------------------------------------------------
 
+
 class _CoreResolver(BaseResolver):
     """Plain scalars resolved as YAML 1.2's core schema does (plus ``<<`` merge keys)."""
 
 
 for _tag, _pattern, _first in (
-        ("null", r"~|null|Null|NULL|", ["~", "n", "N", ""]),
-        ("bool", r"true|True|TRUE|false|False|FALSE", list("tTfF")),
-        ("int", r"[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+", list("-+0123456789")),
-        ("float", r"[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN)",
-         list("-+0123456789.")),
-        ("merge", r"<<", ["<"])):
+    ("null", r"~|null|Null|NULL|", ["~", "n", "N", ""]),
+    ("bool", r"true|True|TRUE|false|False|FALSE", list("tTfF")),
+    ("int", r"[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+", list("-+0123456789")),
+    (
+        "float",
+        r"[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN)",
+        list("-+0123456789."),
+    ),
+    ("merge", r"<<", ["<"]),
+):
     _CoreResolver.add_implicit_resolver(_CORE + _tag, re.compile(f"^(?:{_pattern})$"), _first)
 
 
@@ -84,8 +94,9 @@ class _BoundedComposer(Composer):
         event = self.peek_event()
         if isinstance(event, AliasEvent):
             if event.anchor in self.open_anchors:
-                raise _Refused(f"alias *{event.anchor} is inside the node it names (a recursive alias)",
-                              event.start_mark)
+                raise _Refused(
+                    f"alias *{event.anchor} is inside the node it names (a recursive alias)", event.start_mark
+                )
             self._count(self.anchor_sizes.get(event.anchor, 1), event)
             return super().compose_node(parent, index)
         before = self.values
@@ -107,15 +118,19 @@ class _BoundedComposer(Composer):
     def _count(self, values: int, event) -> None:
         self.values += values
         if self.values > self.max_values:
-            raise _Refused(f"more than {self.max_values} values (aliases expanded; the limit follows "
-                          "--max-file-size)", event.start_mark)
+            raise _Refused(
+                f"more than {self.max_values} values (aliases expanded; the limit follows --max-file-size)",
+                event.start_mark,
+            )
 
 
 class _CoreConstructor(SafeConstructor):
     """The safe constructor for the core tags only; records repeated and non-string keys."""
 
-    yaml_constructors: ClassVar[dict] = {_CORE + tag: SafeConstructor.yaml_constructors[_CORE + tag]
-                         for tag in ("null", "bool", "float", "str", "seq", "map")}
+    yaml_constructors: ClassVar[dict] = {
+        _CORE + tag: SafeConstructor.yaml_constructors[_CORE + tag]
+        for tag in ("null", "bool", "float", "str", "seq", "map")
+    }
     yaml_multi_constructors: ClassVar[dict] = {}
 
     def construct_yaml_int(self, node) -> int:
@@ -128,15 +143,22 @@ class _CoreConstructor(SafeConstructor):
 
     def construct_undefined(self, node):
         tag = node.tag.replace(_CORE, "!!")
-        raise _Refused(f"tag {tag} is not allowed: a study file holds mappings, lists, strings, numbers, "
-                       "true/false and null", node.start_mark)
+        raise _Refused(
+            f"tag {tag} is not allowed: a study file holds mappings, lists, strings, numbers, "
+            "true/false and null",
+            node.start_mark,
+        )
 
     def construct_object(self, node, deep=False):
         try:
             return super().construct_object(node, deep)
         except (ValueError, KeyError, TypeError) as error:  # e.g. '!!float abc', '!!bool maybe'
-            raise ConstructorError(None, None, f"cannot read {node.value!r} as {node.tag.replace(_CORE, '!!')} "
-                                   f"({error})", node.start_mark) from None
+            raise ConstructorError(
+                None,
+                None,
+                f"cannot read {node.value!r} as {node.tag.replace(_CORE, '!!')} ({error})",
+                node.start_mark,
+            ) from None
 
     def construct_mapping(self, node, deep=False):
         first_line: dict[Any, int] = {}
@@ -158,8 +180,14 @@ _CoreConstructor.add_constructor(_CORE + "int", _CoreConstructor.construct_yaml_
 _CoreConstructor.add_constructor(None, _CoreConstructor.construct_undefined)
 
 
-class _Loader(yaml.reader.Reader, yaml.scanner.Scanner, yaml.parser.Parser, _BoundedComposer,
-              _CoreConstructor, _CoreResolver):
+class _Loader(
+    yaml.reader.Reader,
+    yaml.scanner.Scanner,
+    yaml.parser.Parser,
+    _BoundedComposer,
+    _CoreConstructor,
+    _CoreResolver,
+):
     def __init__(self, text: str, max_values: int) -> None:
         yaml.reader.Reader.__init__(self, text)
         yaml.scanner.Scanner.__init__(self)
@@ -173,6 +201,7 @@ class _Loader(yaml.reader.Reader, yaml.scanner.Scanner, yaml.parser.Parser, _Bou
 
 # --- reading ------------------------------------------------------------------------------------
 
+
 def read_yaml(path: Path, limits: InputLimits = INPUT_LIMITS) -> tuple[Any, list[str]]:
     """(data, problem lines) of one YAML file; see the module docstring. Raises ``StudyError`` when
     the file cannot be read or parsed."""
@@ -181,8 +210,14 @@ def read_yaml(path: Path, limits: InputLimits = INPUT_LIMITS) -> tuple[Any, list
         loader = _Loader(text, limits.max_values)
     except yaml.reader.ReaderError as error:  # the reader checks every character first
         line = text.count("\n", 0, error.position) + 1
-        raise StudyError([(f"{path}:{line}: invalid YAML: character U+{error.character:04X} is not allowed "
-                           "(control characters other than tab and line breaks)")]) from None
+        raise StudyError(
+            [
+                (
+                    f"{path}:{line}: invalid YAML: character U+{error.character:04X} is not allowed "
+                    "(control characters other than tab and line breaks)"
+                )
+            ]
+        ) from None
     try:
         data = loader.get_single_data()
     except _Refused as error:
@@ -216,7 +251,9 @@ def _read_text(path: Path, max_bytes: int) -> str:
             raise StudyError([f"{path}: not a regular file ({kind}): a study file is a YAML file"])
         content = file.read(max_bytes + 1)
     if len(content) > max_bytes:
-        raise StudyError([f"{path}: more than {max_bytes} bytes, the limit for a study file (--max-file-size)"])
+        raise StudyError(
+            [f"{path}: more than {max_bytes} bytes, the limit for a study file (--max-file-size)"]
+        )
     try:
         return content.decode("utf-8")
     except UnicodeDecodeError as error:

@@ -57,5 +57,8 @@ def resolved_fields(parameters: ParameterOverrides, controller, plant, tracking_
     """The case fields that resolution fills in, from the case's ``parameters``, ``controller``,
     ``plant`` and ``tracking_limit``."""
     vehicle = parameters.apply(QuadParams())
-    return {"parameters": full_overrides(vehicle), "controller": resolve_controller(controller, vehicle),
-            "tracking_limit": resolve_tracking_limit(tracking_limit, plant, controller)}
+    return {
+        "parameters": full_overrides(vehicle),
+        "controller": resolve_controller(controller, vehicle),
+        "tracking_limit": resolve_tracking_limit(tracking_limit, plant, controller),
+    }

@@ -48,8 +48,12 @@ def resolve(source: str | Path) -> Path:
         return studies[str(source)]
     guess = difflib.get_close_matches(str(source), list(studies), n=1)
     hint = f"did you mean {guess[0]!r}? " if guess else ""
-    raise StudyError([f"{source}: no such study file, nor a shipped study of that name; {hint}"
-                      f"shipped: {', '.join(sorted(studies))}"])
+    raise StudyError(
+        [
+            f"{source}: no such study file, nor a shipped study of that name; {hint}"
+            f"shipped: {', '.join(sorted(studies))}"
+        ]
+    )
 
 
 def copy_shipped(directory: Path) -> list[Path]:
@@ -58,10 +62,12 @@ def copy_shipped(directory: Path) -> list[Path]:
     exists already (``QuadstudyError``): a study someone edited is never overwritten."""
     directory = Path(directory)
     targets = [(shipped_folder() / name, directory / name) for name in shipped_files()]
-    existing = [str(name) for name, (_, target) in zip(shipped_files(), targets) if target.exists()]
+    existing = [str(name) for name, (_, target) in zip(shipped_files(), targets, strict=False) if target.exists()]
     if existing:
-        raise QuadstudyError(f"{directory}: {', '.join(existing)} exist there already; nothing was copied "
-                             "(choose another folder, or move them)")
+        raise QuadstudyError(
+            f"{directory}: {', '.join(existing)} exist there already; nothing was copied "
+            "(choose another folder, or move them)"
+        )
     for source, target in targets:
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, target)

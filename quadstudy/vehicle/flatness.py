@@ -48,11 +48,15 @@ class Shortfall:
 
     def describe(self) -> str:
         available = "" if self.available_g is None else f", against {self.available_g:.2f} g from the rotors"
-        return (f"asks for more than the vehicle has from t = {self.first_s:.2f} s ({self.what}); the thrust it "
-                f"needs peaks at {self.peak_g:.2f} g at t = {self.peak_s:.2f} s{available}")
+        return (
+            f"asks for more than the vehicle has from t = {self.first_s:.2f} s ({self.what}); the thrust it "
+            f"needs peaks at {self.peak_g:.2f} g at t = {self.peak_s:.2f} s{available}"
+        )
 
 
-def demand(time: np.ndarray, accelerations: np.ndarray, psi: np.ndarray, mass: float, gravity: float) -> Demand:
+def demand(
+    time: np.ndarray, accelerations: np.ndarray, psi: np.ndarray, mass: float, gravity: float
+) -> Demand:
     """Demand along accelerations (n, 3) (m/s^2) and yaw psi (n,) (rad) at ``time`` (n,) s."""
     specific = accelerations + np.array([0.0, 0.0, gravity])
     norm = np.linalg.norm(specific, axis=1)
@@ -65,25 +69,36 @@ def demand(time: np.ndarray, accelerations: np.ndarray, psi: np.ndarray, mass: f
     return Demand(time, mass * norm, phi, theta, specific[:, 2])
 
 
-def shortfall(need: Demand, mass: float, gravity: float, rotor_bound: float | None,
-              angle_bounds: tuple[float, float, float] | None) -> Shortfall | None:
+def shortfall(
+    need: Demand,
+    mass: float,
+    gravity: float,
+    rotor_bound: float | None,
+    angle_bounds: tuple[float, float, float] | None,
+) -> Shortfall | None:
     """Where ``need`` exceeds the thrust range (``rotor_bound``: |u_i| bound in N, None: unbounded)
     or the roll/pitch bounds (None: unbounded); None when it never does."""
     hover = mass * gravity
     checks = [("falls faster than g: thrust would have to point down", need.vertical < 0)]
     if rotor_bound is not None:
-        checks += [("thrust above the rotors' sum", need.thrust > hover + 4 * rotor_bound),
-                   ("thrust below the rotors' least", need.thrust < hover - 4 * rotor_bound)]
+        checks += [
+            ("thrust above the rotors' sum", need.thrust > hover + 4 * rotor_bound),
+            ("thrust below the rotors' least", need.thrust < hover - 4 * rotor_bound),
+        ]
     if angle_bounds is not None:
-        checks += [("roll beyond its bound", np.abs(need.phi) > angle_bounds[0]),
-                   ("pitch beyond its bound", np.abs(need.theta) > angle_bounds[1])]
+        checks += [
+            ("roll beyond its bound", np.abs(need.phi) > angle_bounds[0]),
+            ("pitch beyond its bound", np.abs(need.theta) > angle_bounds[1]),
+        ]
     firsts = [(need.time[np.argmax(over)], what) for what, over in checks if over.any()]
     if not firsts:
         return None
     first_s, what = min(firsts)
     peak = int(np.argmax(need.thrust))
     available = None if rotor_bound is None else 1.0 + 4 * rotor_bound / hover
-    return Shortfall(float(first_s), what, float(need.time[peak]), float(need.thrust[peak] / hover), available)
+    return Shortfall(
+        float(first_s), what, float(need.time[peak]), float(need.thrust[peak] / hover), available
+    )
 
 
 def fine_grid(duration: float, sample_time: float) -> np.ndarray:

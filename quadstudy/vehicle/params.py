@@ -57,7 +57,9 @@ class QuadParams:
     @property
     def rotor_positions(self) -> tuple[tuple[float, float], ...]:
         """Rotor i's (x, y) in the body frame (m), i = 1..4 (``CONFIGURATIONS`` times the arm length)."""
-        return tuple((self.arm_length * x, self.arm_length * y) for x, y in CONFIGURATIONS[self.configuration])
+        return tuple(
+            (self.arm_length * x, self.arm_length * y) for x, y in CONFIGURATIONS[self.configuration]
+        )
 
     @property
     def rotor_directions(self) -> tuple[float, ...]:
@@ -80,8 +82,15 @@ class QuadParams:
 #: and k_m as K_f and K_m, its principal inertias (``inertia`` holds I_xx).
 VEHICLES = {
     "paper": QuadParams(),
-    "hummingbird": QuadParams(mass=0.5, arm_length=0.17, inertia=3.65e-3, principal_inertias=(3.65e-3, 3.68e-3, 7.03e-3),
-                              moment_coefficient=1.36e-7, thrust_coefficient=5.57e-6, configuration="x"),
+    "hummingbird": QuadParams(
+        mass=0.5,
+        arm_length=0.17,
+        inertia=3.65e-3,
+        principal_inertias=(3.65e-3, 3.68e-3, 7.03e-3),
+        moment_coefficient=1.36e-7,
+        thrust_coefficient=5.57e-6,
+        configuration="x",
+    ),
 }
 
 
@@ -92,21 +101,27 @@ class ParameterOverrides(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     vehicle: Literal[tuple(VEHICLES)] | None = Field(  # type: ignore[valid-type]
-        None, description="the parameter set overridden: paper (Table 1, the default) or hummingbird")
+        None, description="the parameter set overridden: paper (Table 1, the default) or hummingbird"
+    )
 
     mass: PositiveFloat | None = Field(None, description="m (kg); null: the vehicle's")
     arm_length: PositiveFloat | None = Field(None, description="l, centre to rotor (m); null: the vehicle's")
     gravity: PositiveFloat | None = Field(None, description="g (m/s^2); null: the vehicle's")
     inertia: PositiveFloat | None = Field(
-        None, description="I = I_xx = I_yy = I_zz (kg m^2); alone: isotropic airframe; null: the vehicle's")
+        None, description="I = I_xx = I_yy = I_zz (kg m^2); alone: isotropic airframe; null: the vehicle's"
+    )
     moment_coefficient: PositiveFloat | None = Field(
-        None, description="K_m, rotor yaw torque per speed squared (N m s^2); null: the vehicle's")
+        None, description="K_m, rotor yaw torque per speed squared (N m s^2); null: the vehicle's"
+    )
     thrust_coefficient: PositiveFloat | None = Field(
-        None, description="K_f, rotor thrust per speed squared (N s^2); null: the vehicle's")
+        None, description="K_f, rotor thrust per speed squared (N s^2); null: the vehicle's"
+    )
     principal_inertias: tuple[PositiveFloat, PositiveFloat, PositiveFloat] | None = Field(
-        None, description="(I_xx, I_yy, I_zz) (kg m^2); null: the vehicle's")
+        None, description="(I_xx, I_yy, I_zz) (kg m^2); null: the vehicle's"
+    )
     configuration: Literal["plus", "x"] | None = Field(
-        None, description="plus: rotors on the body axes (the paper's); x: between them; null: the vehicle's")
+        None, description="plus: rotors on the body axes (the paper's); x: between them; null: the vehicle's"
+    )
 
     def apply(self, params: QuadParams) -> QuadParams:
         changes = self.model_dump(exclude_none=True)

@@ -19,7 +19,8 @@ class Aerodynamics(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     frame_drag: tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat] = Field(
-        (0.5e-2, 0.5e-2, 1e-2), description="parasitic drag along body x, y, z (c_Dx, c_Dy, c_Dz), N/(m/s)^2")
+        (0.5e-2, 0.5e-2, 1e-2), description="parasitic drag along body x, y, z (c_Dx, c_Dy, c_Dz), N/(m/s)^2"
+    )
     rotor_drag: NonNegativeFloat = Field(1.19e-4, description="rotor drag, H force (k_d), N/(rad/s * m/s)")
     induced_inflow: NonNegativeFloat = Field(2.32e-4, description="induced inflow (k_z), N/(rad/s * m/s)")
     translational_lift: NonNegativeFloat = Field(3.39e-3, description="translational lift (k_h), N/(m/s)^2")
@@ -33,10 +34,13 @@ class RotorpyPlantSpec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     kind: Literal["rotorpy"] = Field(description="selects this plant: rotorpy's Multirotor")
-    aero: bool = Field(True, description="rotorpy's frame drag, rotor drag, induced inflow, translational lift")
+    aero: bool = Field(
+        True, description="rotorpy's frame drag, rotor drag, induced inflow, translational lift"
+    )
     motor_lag: bool = Field(True, description="rotor speeds follow their command with a first-order lag")
     aerodynamics: Aerodynamics = Field(
-        default_factory=Aerodynamics, description="rotorpy's aerodynamic and motor coefficients (SI units)")
+        default_factory=Aerodynamics, description="rotorpy's aerodynamic and motor coefficients (SI units)"
+    )
 
 
 PlantSpec = Union[Literal["linear", "nonlinear"], RotorpyPlantSpec]
@@ -51,7 +55,9 @@ def plant_spec(value):
     if value not in PLANT_NAMES:
         guess = difflib.get_close_matches(value, PLANT_NAMES, n=1)
         hint = f"; did you mean {guess[0]!r}?" if guess else ""
-        raise ValueError(f"unknown plant {value!r}: linear, nonlinear, rotorpy or {{kind: rotorpy, ...}}{hint}")
+        raise ValueError(
+            f"unknown plant {value!r}: linear, nonlinear, rotorpy or {{kind: rotorpy, ...}}{hint}"
+        )
     return {"kind": "rotorpy"} if value == "rotorpy" else value
 
 

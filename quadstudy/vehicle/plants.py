@@ -83,18 +83,26 @@ class LinearPlant:
             self._a, self._b = model.ad, np.hstack([model.bd, np.zeros((N_STATES, 0)), model.ed])
             return
         nc = law.rate_x.shape[0]
-        a = np.block([[model.a + model.b @ law.gain_x, model.b @ law.gain_c], [law.rate_x, np.zeros((nc, nc))]])
+        a = np.block(
+            [[model.a + model.b @ law.gain_x, model.b @ law.gain_c], [law.rate_x, np.zeros((nc, nc))]]
+        )
         e = np.vstack([force_input_matrix(model.params), np.zeros((nc, 3))])
-        b = np.hstack([np.vstack([model.b, np.zeros((nc, N_INPUTS))]),
-                       np.vstack([np.zeros((N_STATES, nc)), np.eye(nc)]), e])
+        b = np.hstack(
+            [
+                np.vstack([model.b, np.zeros((nc, N_INPUTS))]),
+                np.vstack([np.zeros((N_STATES, nc)), np.eye(nc)]),
+                e,
+            ]
+        )
         self._a, self._b = zoh(a, b, model.ts)
 
     def advance(self, state: np.ndarray, u: np.ndarray, rate: np.ndarray, force: np.ndarray) -> np.ndarray:
         """Next augmented state [x; c] from [x; c] (12 + nc,), held u (4,), rate (nc,), force (3,) N."""
         if self._integrated:
             model, push = self.model, force_input_matrix(self.model.params) @ force
-            return integrate_interval(lambda x, u_now: model.a @ x + model.b @ u_now + push, self.law, model.ts,
-                                      state, u, rate)
+            return integrate_interval(
+                lambda x, u_now: model.a @ x + model.b @ u_now + push, self.law, model.ts, state, u, rate
+            )
         return self._a @ state + self._b @ np.concatenate([u, rate, force])
 
     def kick(self, x: np.ndarray, rotor_impulse: np.ndarray | None, world_impulse: np.ndarray) -> None:
@@ -112,8 +120,9 @@ class NonlinearPlant:
 
     def advance(self, state, u, rate, force):
         params = self.model.params
-        return integrate_interval(lambda x, u_now: dynamics(x, u_now, params, force), self.law, self.model.ts,
-                                  state, u, rate)
+        return integrate_interval(
+            lambda x, u_now: dynamics(x, u_now, params, force), self.law, self.model.ts, state, u, rate
+        )
 
     def kick(self, x, rotor_impulse, world_impulse):
         params = self.model.params

@@ -44,10 +44,14 @@ def quaternion_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
     cf, sf = np.cos(phi / 2), np.sin(phi / 2)
     ct, st = np.cos(theta / 2), np.sin(theta / 2)
     cp, sp = np.cos(psi / 2), np.sin(psi / 2)
-    return np.array([sf * ct * cp - cf * st * sp,
-                     cf * st * cp + sf * ct * sp,
-                     cf * ct * sp - sf * st * cp,
-                     cf * ct * cp + sf * st * sp])
+    return np.array(
+        [
+            sf * ct * cp - cf * st * sp,
+            cf * st * cp + sf * ct * sp,
+            cf * ct * sp - sf * st * cp,
+            cf * ct * cp + sf * st * sp,
+        ]
+    )
 
 
 def euler_from_quaternion(quaternion: np.ndarray, near: np.ndarray) -> np.ndarray:
@@ -74,13 +78,29 @@ def rotorpy_parameters(params: QuadParams, aero: Aerodynamics) -> dict:
     positions = {f"r{i + 1}": np.array([x, y, 0.0]) for i, (x, y) in enumerate(params.rotor_positions)}
     max_thrust = 2.0 * params.hover_thrust_per_rotor
     return {
-        "mass": params.mass, "Ixx": ixx, "Iyy": iyy, "Izz": izz, "Ixy": 0.0, "Iyz": 0.0, "Ixz": 0.0,
-        "num_rotors": 4, "rotor_pos": positions, "rotor_directions": np.array(params.rotor_directions, dtype=float),
-        "c_Dx": aero.frame_drag[0], "c_Dy": aero.frame_drag[1], "c_Dz": aero.frame_drag[2],
-        "k_eta": params.thrust_coefficient, "k_m": params.moment_coefficient,
-        "k_d": aero.rotor_drag, "k_z": aero.induced_inflow, "k_h": aero.translational_lift, "k_flap": aero.flapping,
-        "tau_m": aero.motor_time_constant, "rotor_speed_min": 0.0,
-        "rotor_speed_max": np.sqrt(max_thrust / params.thrust_coefficient), "motor_noise_std": 0.0,
+        "mass": params.mass,
+        "Ixx": ixx,
+        "Iyy": iyy,
+        "Izz": izz,
+        "Ixy": 0.0,
+        "Iyz": 0.0,
+        "Ixz": 0.0,
+        "num_rotors": 4,
+        "rotor_pos": positions,
+        "rotor_directions": np.array(params.rotor_directions, dtype=float),
+        "c_Dx": aero.frame_drag[0],
+        "c_Dy": aero.frame_drag[1],
+        "c_Dz": aero.frame_drag[2],
+        "k_eta": params.thrust_coefficient,
+        "k_m": params.moment_coefficient,
+        "k_d": aero.rotor_drag,
+        "k_z": aero.induced_inflow,
+        "k_h": aero.translational_lift,
+        "k_flap": aero.flapping,
+        "tau_m": aero.motor_time_constant,
+        "rotor_speed_min": 0.0,
+        "rotor_speed_max": np.sqrt(max_thrust / params.thrust_coefficient),
+        "motor_noise_std": 0.0,
     }
 
 
@@ -92,16 +112,22 @@ class RotorpyPlant:
     first-order lag (``motor_time_constant``); off: the rotors reach it at once.
     """
 
-
     def __init__(self, model: LinearModel, spec: RotorpyPlantSpec) -> None:
         from rotorpy.vehicles.multirotor import Multirotor  # optional extra `rotorpy`
 
         params = model.params
         self.model, self.motor_lag = model, spec.motor_lag
-        self.vehicle = Multirotor(rotorpy_parameters(params, spec.aerodynamics), control_abstraction="cmd_motor_thrusts",
-                                  aero=spec.aero, integrator_kwargs=dict(INTEGRATOR))
+        self.vehicle = Multirotor(
+            rotorpy_parameters(params, spec.aerodynamics),
+            control_abstraction="cmd_motor_thrusts",
+            aero=spec.aero,
+            integrator_kwargs=dict(INTEGRATOR),
+        )
         # rotorpy fixes g = 9.81 in its constructor; the case's own gravity replaces it
-        self.vehicle.g, self.vehicle.weight = params.gravity, np.array([0.0, 0.0, -params.mass * params.gravity])
+        self.vehicle.g, self.vehicle.weight = (
+            params.gravity,
+            np.array([0.0, 0.0, -params.mass * params.gravity]),
+        )
         hover_speed = np.sqrt(params.hover_thrust_per_rotor / params.thrust_coefficient)
         self.rotor_speeds = np.full(4, hover_speed)  # rad/s; the case starts at hover
 
@@ -112,7 +138,8 @@ class RotorpyPlant:
         command = {"cmd_motor_thrusts": thrusts}
         if not self.motor_lag:
             self.rotor_speeds = self.vehicle.get_cmd_motor_speeds(None, command).clip(
-                self.vehicle.rotor_speed_min, self.vehicle.rotor_speed_max)
+                self.vehicle.rotor_speed_min, self.vehicle.rotor_speed_max
+            )
         after = self.vehicle.step(to_rotorpy(state, self.rotor_speeds), command, self.model.ts)
         self.rotor_speeds = after["rotor_speeds"]
         return from_rotorpy(after, state[ANGLES])
@@ -123,8 +150,14 @@ class RotorpyPlant:
 
 def to_rotorpy(x: np.ndarray, rotor_speeds: np.ndarray) -> dict:
     """rotorpy's state dictionary for quadstudy's state x (12,) and rotor speeds (4,) rad/s, no wind."""
-    return {"x": x[POSITION].copy(), "v": x[VELOCITY].copy(), "q": quaternion_from_euler(*x[ANGLES]),
-            "w": x[RATES].copy(), "wind": np.zeros(3), "rotor_speeds": np.array(rotor_speeds, dtype=float)}
+    return {
+        "x": x[POSITION].copy(),
+        "v": x[VELOCITY].copy(),
+        "q": quaternion_from_euler(*x[ANGLES]),
+        "w": x[RATES].copy(),
+        "wind": np.zeros(3),
+        "rotor_speeds": np.array(rotor_speeds, dtype=float),
+    }
 
 
 def from_rotorpy(state: dict, near: np.ndarray) -> np.ndarray:
@@ -142,8 +175,10 @@ def open_loop_difference(params: QuadParams, inputs: np.ndarray, ts: float) -> t
     from quadstudy.vehicle.plants import NonlinearPlant
 
     model = LinearModel.at_hover(params, ts)
-    ours, theirs = NonlinearPlant(model, None), RotorpyPlant(model, RotorpyPlantSpec(kind="rotorpy", aero=False,
-                                                                                     motor_lag=False))
+    ours, theirs = (
+        NonlinearPlant(model, None),
+        RotorpyPlant(model, RotorpyPlantSpec(kind="rotorpy", aero=False, motor_lag=False)),
+    )
     x_ours, x_theirs, no_rate, no_force = np.zeros(12), np.zeros(12), np.zeros(0), np.zeros(3)
     difference = largest = 0.0
     for u in inputs:

@@ -86,7 +86,7 @@ def prediction_matrices(a, b, gain, horizon):
     # Invariant: block (i, j) of Gam maps v_j to x_{k+i+1}: (A - BK)^(i-j) B for j <= i.
     for i in range(horizon):
         for j in range(i + 1):
-            gam[i * n_x:(i + 1) * n_x, j * n_u:(j + 1) * n_u] = powers[i - j] @ b
+            gam[i * n_x : (i + 1) * n_x, j * n_u : (j + 1) * n_u] = powers[i - j] @ b
     # States at the start of each input interval: x_{k+i} for i = 0..N-1.
     x_start_phi = np.vstack(powers[:horizon])
     x_start_gam = np.vstack([np.zeros((n_x, n_u * horizon)), gam[: n_x * (horizon - 1)]])
@@ -109,9 +109,19 @@ def condense_problem(problem: MPCProblem) -> CondensedQP:
     if key not in CONDENSED:
         if len(CONDENSED) >= CACHE_SIZE:
             CONDENSED.clear()
-        qp = condense(problem.a, problem.b, problem.stage, problem.terminal, problem.input_weight, problem.horizon,
-                      problem.condensing_gain, problem.input_bound, problem.angle_bounds, ANGLE_INDEX,
-                      problem.ref_index)
+        qp = condense(
+            problem.a,
+            problem.b,
+            problem.stage,
+            problem.terminal,
+            problem.input_weight,
+            problem.horizon,
+            problem.condensing_gain,
+            problem.input_bound,
+            problem.angle_bounds,
+            ANGLE_INDEX,
+            problem.ref_index,
+        )
         for value in (*vars(qp).values(), *vars(qp.shift_primal).values(), *vars(qp.shift_dual).values()):
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
@@ -119,8 +129,19 @@ def condense_problem(problem: MPCProblem) -> CondensedQP:
     return CONDENSED[key]
 
 
-def condense(a, b, stage_weight, terminal_weight, input_weight, horizon, gain, input_bound, angle_bound,
-             angle_index, ref_index) -> CondensedQP:
+def condense(
+    a,
+    b,
+    stage_weight,
+    terminal_weight,
+    input_weight,
+    horizon,
+    gain,
+    input_bound,
+    angle_bound,
+    angle_index,
+    ref_index,
+) -> CondensedQP:
     """Build the QP. input_bound: |u_i| bound (N) or None. angle_bound: (3,) |angle| bounds or None.
 
     a, b: discrete model (12, 12), (12, 4). gain: (4, 12) pre-stabilising K (zeros: plain condensing).
@@ -150,11 +171,29 @@ def condense(a, b, stage_weight, terminal_weight, input_weight, horizon, gain, i
     unc_x, unc_ref = -inverse @ grad_x, -inverse @ grad_ref
     value_x, value_ref = _value_factor(phi, gam, mu, nu, q_bar, r_bar, unc_x, unc_ref, ref_columns)
     return CondensedQP(
-        horizon=horizon, hessian=hessian, grad_x=grad_x, grad_ref=grad_ref, phi=phi, gam=gam, mu=mu, nu=nu,
-        constraints=constraints, bound_x=bound_x, lower0=-upper0, upper0=upper0, box_bound=box,
-        stage_weight=stage_weight, terminal_weight=terminal_weight, input_weight=input_weight,
-        unc_x=unc_x, unc_ref=unc_ref, ref_index=ref_index, value_x=value_x, value_ref=value_ref,
-        shift_primal=_shift(horizon, [n_u]), shift_dual=_shift(horizon, [len(block) // horizon for block in bounds]),
+        horizon=horizon,
+        hessian=hessian,
+        grad_x=grad_x,
+        grad_ref=grad_ref,
+        phi=phi,
+        gam=gam,
+        mu=mu,
+        nu=nu,
+        constraints=constraints,
+        bound_x=bound_x,
+        lower0=-upper0,
+        upper0=upper0,
+        box_bound=box,
+        stage_weight=stage_weight,
+        terminal_weight=terminal_weight,
+        input_weight=input_weight,
+        unc_x=unc_x,
+        unc_ref=unc_ref,
+        ref_index=ref_index,
+        value_x=value_x,
+        value_ref=value_ref,
+        shift_primal=_shift(horizon, [n_u]),
+        shift_dual=_shift(horizon, [len(block) // horizon for block in bounds]),
     )
 
 
@@ -198,7 +237,7 @@ def _block_square_root(weight: np.ndarray, block: int) -> np.ndarray:
     """``_square_root`` of a block-diagonal weight, block by block (equal blocks factorised once)."""
     roots, factors = [], {}
     for i in range(0, weight.shape[0], block):
-        piece = weight[i:i + block, i:i + block]
+        piece = weight[i : i + block, i : i + block]
         key = piece.tobytes()
         if key not in factors:
             factors[key] = _square_root(piece)
@@ -206,7 +245,7 @@ def _block_square_root(weight: np.ndarray, block: int) -> np.ndarray:
     out = np.zeros((sum(len(root) for root in roots), weight.shape[1]))
     row = 0
     for i, root in enumerate(roots):
-        out[row:row + len(root), i * block:(i + 1) * block] = root
+        out[row : row + len(root), i * block : (i + 1) * block] = root
         row += len(root)
     return out
 

@@ -67,8 +67,9 @@ class MPCController(Controller):
         spec = self.spec
         problem = MPCProblem.of(spec, model)
         self.qp = qp = condense_problem(problem)
-        windows, references = preview_windows(reference, time, model.ts, spec.horizon, spec.velocity_reference,
-                                              qp.ref_index)
+        windows, references = preview_windows(
+            reference, time, model.ts, spec.horizon, spec.velocity_reference, qp.ref_index
+        )
         self.maps = StepMaps.build(qp, windows, references)
         self.record = CaseRecord(len(time), log)
         self.backend, solve = self._solver(problem, qp, windows)
@@ -95,6 +96,7 @@ class MPCController(Controller):
 
             def solve(k, x, g, lower, upper, warm):
                 return backend.solve(g, lower, upper, *box, warm_start=warm)
+
         return backend, solve
 
     def _step_function(self, solve: Solve | None):
@@ -153,14 +155,20 @@ class MPCController(Controller):
         if not len(qp.bound_x):
             return gradient, qp.lower0, qp.upper0
         bound_t = qp.bound_x.T
-        return gradient, _dgemv(-1.0, bound_t, x, 1.0, qp.lower0, trans=1), _dgemv(-1.0, bound_t, x, 1.0, qp.upper0, trans=1)
+        return (
+            gradient,
+            _dgemv(-1.0, bound_t, x, 1.0, qp.lower0, trans=1),
+            _dgemv(-1.0, bound_t, x, 1.0, qp.upper0, trans=1),
+        )
 
     def _fallback(self, k: int, x: np.ndarray, vectors, plan: Plan | None) -> np.ndarray:
         """The input of step k, whose QP has no usable solution (``fallback.py``); with ``soft``, the
         soft QP's first input when it has one (status ``soft``)."""
         spec, record, log = self.spec, self.record, self.record.log
         if spec.fallback == "soft":
-            record.soft = record.soft or SoftQP.of(self.qp, spec.angle_bounds, spec.backend, spec.solver_settings)
+            record.soft = record.soft or SoftQP.of(
+                self.qp, spec.angle_bounds, spec.backend, spec.solver_settings
+            )
             if record.soft is not None:
                 u, iterations = record.soft.input_for(vectors, x)
                 log.iterations[k] += iterations
@@ -190,10 +198,11 @@ class MPCController(Controller):
         last = len(taken) - 1  # the steps 0..last were taken (the simulator runs them in order)
         if taken != list(range(len(taken))) or last < 1:
             return
-        errors = record.states[1:last + 1] - maps.references[1:last + 1]
+        errors = record.states[1 : last + 1] - maps.references[1 : last + 1]
         inputs = np.array(record.applied[:last])
-        log.stage_cost[:last] = (np.einsum("ij,jk,ik->i", errors, qp.stage_weight, errors)
-                                 + np.einsum("ij,jk,ik->i", inputs, qp.input_weight, inputs))
+        log.stage_cost[:last] = np.einsum("ij,jk,ik->i", errors, qp.stage_weight, errors) + np.einsum(
+            "ij,jk,ik->i", inputs, qp.input_weight, inputs
+        )
 
     def _qp_step_value(self, k: int) -> float:
         """V(z_k) of QP step k = V(z*) + 0.5 d'Hd, d = z_k - z*_k (no cancellation of large terms)."""
@@ -212,8 +221,9 @@ class MPCController(Controller):
         return int(np.count_nonzero(rows >= self.maps.thresholds))
 
 
-def preview_windows(reference, time: np.ndarray, ts: float, horizon: int, velocity_reference: bool,
-                    ref_index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def preview_windows(
+    reference, time: np.ndarray, ts: float, horizon: int, velocity_reference: bool, ref_index: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(windows (K, N r), references (K, 12)): windows[k] = X_ref of step k = x_ref(t_{k+1..k+N})
     (SPEC section 2) flattened stage-major, its ``ref_index`` entries only; references[k] = x_ref(t_k)."""
     preview_time = time[0] + ts * np.arange(len(time) + horizon)
@@ -228,12 +238,21 @@ def sparse_backend(problem: MPCProblem, qp: CondensedQP, settings: dict):
     from quadstudy.backends.proxsuite_sparse import SparseProxsuite, sparse_mpc
 
     horizon = problem.horizon
-    data = sparse_mpc(problem.a, problem.b, problem.stage, problem.terminal, problem.input_weight, horizon,
-                      problem.input_bound, problem.angle_bounds, ANGLE_INDEX)
+    data = sparse_mpc(
+        problem.a,
+        problem.b,
+        problem.stage,
+        problem.terminal,
+        problem.input_weight,
+        horizon,
+        problem.input_bound,
+        problem.angle_bounds,
+        ANGLE_INDEX,
+    )
     ref_columns = (np.arange(horizon)[:, None] * N_STATES + qp.ref_index[None, :]).ravel()
     weights_full = np.zeros((N_STATES * horizon, N_STATES * horizon))
     for i, block in enumerate(data.state_weights):
-        weights_full[i * N_STATES:(i + 1) * N_STATES, i * N_STATES:(i + 1) * N_STATES] = block
+        weights_full[i * N_STATES : (i + 1) * N_STATES, i * N_STATES : (i + 1) * N_STATES] = block
     return SparseProxsuite(data, qp, problem.condensing_gain, settings), -2.0 * weights_full[:, ref_columns]
 
 

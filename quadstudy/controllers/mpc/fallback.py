@@ -27,4 +27,3 @@ def fallback_input(policy: str, plan: Plan | None, qp: CondensedQP, k: int, held
     if policy == "hold":
         return held.copy()
     return np.zeros(N_INPUTS)
-

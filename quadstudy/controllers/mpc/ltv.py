@@ -92,20 +92,37 @@ def rates(x: np.ndarray, u: np.ndarray, params) -> tuple[np.ndarray, np.ndarray,
     b[:, 9:12, :] = torque
     kx, ky, kz = gyroscopic_coefficients(params)  # Euler's coupling, zero for an isotropic airframe
     a[:, 9, 10], a[:, 9, 11], a[:, 10, 9], a[:, 10, 11], a[:, 11, 9], a[:, 11, 10] = (
-        kx * r, kx * q, ky * r, ky * p, kz * q, kz * p)
+        kx * r,
+        kx * q,
+        ky * r,
+        ky * p,
+        kz * q,
+        kz * p,
+    )
     angular = u @ torque.T + np.stack([kx * q * r, ky * p * r, kz * p * q], axis=1)
-    f = np.concatenate([x[:, 6:9], np.einsum("nij,nj->ni", euler, np.stack([p, q, r], axis=1)),
-                        axis * thrust[:, None] - [0.0, 0.0, params.gravity], angular], axis=1)
+    f = np.concatenate(
+        [
+            x[:, 6:9],
+            np.einsum("nij,nj->ni", euler, np.stack([p, q, r], axis=1)),
+            axis * thrust[:, None] - [0.0, 0.0, params.gravity],
+            angular,
+        ],
+        axis=1,
+    )
     return f, a, b
 
 
-def affine_stage(x: np.ndarray, u: np.ndarray, params, ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def affine_stage(
+    x: np.ndarray, u: np.ndarray, params, ts: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A_i (12, 12), B_i (12, 4), d_i (12,)) at one point (``affine_stages``)."""
     a, b, d = affine_stages(x[None, :], u[None, :], params, ts)
     return a[0], b[0], d[0]
 
 
-def affine_stages(x: np.ndarray, u: np.ndarray, params, ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def affine_stages(
+    x: np.ndarray, u: np.ndarray, params, ts: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A (n, 12, 12), B (n, 12, 4), d (n, 12)): at n points x (n, 12), u (n, 4) at once, the
     linearisation of the exact ZOH map F(x, u) (the nonlinear model integrated over ``ts`` with u
     held): A = dF/dx, B = dF/du and d = F(x, u) - A x - B u, from the variational equations
@@ -150,9 +167,13 @@ class TimeVaryingQP:
         # Invariant: x_{k+i} = state_x x_k + state_z z + state_w (i = 0: x_k itself).
         for i, (a, b, d) in enumerate(stages):
             select = np.zeros((n_u, n))
-            select[:, i * n_u:(i + 1) * n_u] = np.eye(n_u)
+            select[:, i * n_u : (i + 1) * n_u] = np.eye(n_u)
             mu.append(-gain @ state_x), nu.append(select - gain @ state_z), wu.append(-gain @ state_w)
-            state_x, state_z, state_w = a @ state_x + b @ mu[-1], a @ state_z + b @ nu[-1], a @ state_w + b @ wu[-1] + d
+            state_x, state_z, state_w = (
+                a @ state_x + b @ mu[-1],
+                a @ state_z + b @ nu[-1],
+                a @ state_w + b @ wu[-1] + d,
+            )
             phi.append(state_x), gam.append(state_z), w.append(state_w)
         self.phi, self.gam, self.w = np.vstack(phi), np.vstack(gam), np.concatenate(w)
         self.mu, self.nu, self.wu = np.vstack(mu), np.vstack(nu), np.concatenate(wu)
@@ -188,7 +209,9 @@ class TimeVaryingQP:
     def vectors(self, x: np.ndarray, x_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(g, l, u) at state x (12,) and the full-state preview X_ref (12N,) (eq. 4.8 with offsets)."""
         state_error = self.phi @ x + self.w - x_ref
-        gradient = 2.0 * (self.gam.T @ (self.q_bar @ state_error) + self.nu.T @ (self.r_bar @ (self.mu @ x + self.wu)))
+        gradient = 2.0 * (
+            self.gam.T @ (self.q_bar @ state_error) + self.nu.T @ (self.r_bar @ (self.mu @ x + self.wu))
+        )
         shifted = self.row_offset_x @ x + self.row_offset
         return gradient, -self.row_bound - shifted, self.row_bound - shifted
 
@@ -210,7 +233,11 @@ class TimeVaryingQP:
         """(every bound holds, how many rows are within ACTIVE_TOLERANCE of a bound) at z."""
         values, low, high = self.rows @ z, lower, upper
         if self.box is not None:
-            values, low, high = np.concatenate([values, z]), np.concatenate([low, -self.box]), np.concatenate([high, self.box])
+            values, low, high = (
+                np.concatenate([values, z]),
+                np.concatenate([low, -self.box]),
+                np.concatenate([high, self.box]),
+            )
         scale = np.maximum(1.0, np.abs(high - low) / 2)
         slack = np.minimum(values - low, high - values) / scale
         return bool(np.all(slack >= -ACTIVE_TOLERANCE)), int(np.count_nonzero(slack <= ACTIVE_TOLERANCE))
@@ -247,8 +274,10 @@ class TrajectoryMPC(Controller):
     def step(self, k: int, x: np.ndarray) -> ControlAction:
         horizon = self.spec.horizon
         self._states[k] = x
-        qp = TimeVaryingQP(self._stages(k, x), self._gain, self._weights, self._input_bound, self._angle_bound, horizon)
-        x_ref = self._reference[k + 1:k + 1 + horizon].ravel()
+        qp = TimeVaryingQP(
+            self._stages(k, x), self._gain, self._weights, self._input_bound, self._angle_bound, horizon
+        )
+        x_ref = self._reference[k + 1 : k + 1 + horizon].ravel()
         gradient, lower, upper = qp.vectors(x, x_ref)
         z = self._solve(k, qp, gradient, lower, upper)
         if z is None:
@@ -256,8 +285,13 @@ class TrajectoryMPC(Controller):
         else:
             self._log.cost[k] = qp.value(x, x_ref, z)
             self._log.active_constraints[k] = qp.feasible(z, lower, upper)[1]
-            self._plan = _Plan(k, qp.states(x, z).reshape(horizon, N_STATES), qp.inputs(x, z).reshape(horizon, N_INPUTS),
-                               z, self._duals)
+            self._plan = _Plan(
+                k,
+                qp.states(x, z).reshape(horizon, N_STATES),
+                qp.inputs(x, z).reshape(horizon, N_INPUTS),
+                z,
+                self._duals,
+            )
             u = self._plan.inputs[0]
         self._applied[k] = u
         self._action.u = u
@@ -271,7 +305,7 @@ class TrajectoryMPC(Controller):
             ahead = np.minimum(k - plan.step + np.arange(horizon), horizon)  # stage i's time in the plan
             points[1:] = plan.states[ahead[1:] - 1]
             inputs[:] = plan.inputs[np.minimum(ahead, horizon - 1)]
-        return list(zip(*_regular_stages(points, inputs, self._params, self._ts)))
+        return list(zip(*_regular_stages(points, inputs, self._params, self._ts), strict=False))
 
     def _solve(self, k, qp: TimeVaryingQP, gradient, lower, upper) -> np.ndarray | None:
         """The plan z of step k (None: no usable one); logs the step's status, iterations, QP use."""
@@ -305,7 +339,9 @@ class TrajectoryMPC(Controller):
         duals = None
         if plan.duals is not None and len(plan.duals) == len(qp.rows):
             blocks = [(0, qp.input_rows), (qp.input_rows, len(qp.rows))]
-            duals = np.concatenate([_shift_stages(plan.duals[a:b], horizon, shift) for a, b in blocks if b > a])
+            duals = np.concatenate(
+                [_shift_stages(plan.duals[a:b], horizon, shift) for a, b in blocks if b > a]
+            )
         return z, duals
 
     def _fallback_input(self, k, x, qp, gradient, lower, upper) -> np.ndarray:
@@ -320,7 +356,9 @@ class TrajectoryMPC(Controller):
                 return qp.inputs(x, z)[:N_INPUTS]
         plan = self._plan
         if fallback in ("shift", "soft"):
-            return np.zeros(N_INPUTS) if plan is None else plan.inputs[min(k - plan.step, self.spec.horizon - 1)]
+            return (
+                np.zeros(N_INPUTS) if plan is None else plan.inputs[min(k - plan.step, self.spec.horizon - 1)]
+            )
         if fallback == "hold":
             return self._action.u.copy()
         return np.zeros(N_INPUTS)
@@ -332,10 +370,11 @@ class TrajectoryMPC(Controller):
         if taken != list(range(len(taken))) or last < 1:
             return
         stage, _, r = self._weights
-        errors = self._states[1:last + 1] - self._reference[1:last + 1]
+        errors = self._states[1 : last + 1] - self._reference[1 : last + 1]
         inputs = np.array(self._applied[:last])
-        self._log.stage_cost[:last] = (np.einsum("ij,jk,ik->i", errors, stage, errors)
-                                       + np.einsum("ij,jk,ik->i", inputs, r, inputs))
+        self._log.stage_cost[:last] = np.einsum("ij,jk,ik->i", errors, stage, errors) + np.einsum(
+            "ij,jk,ik->i", inputs, r, inputs
+        )
 
 
 def _regular_stages(x: np.ndarray, u: np.ndarray, params, ts: float):
@@ -349,7 +388,9 @@ def _regular_stages(x: np.ndarray, u: np.ndarray, params, ts: float):
     points[:, 4] = np.clip(x[:, 4], -POINT_PITCH_LIMIT, POINT_PITCH_LIMIT)
     a, b, d = affine_stages(points, u, params, ts)
     with np.errstate(invalid="ignore"):
-        wild = ~(np.all(np.abs(a) < REGULAR_LIMIT, axis=(1, 2)) & np.all(np.abs(b) < REGULAR_LIMIT, axis=(1, 2)))
+        wild = ~(
+            np.all(np.abs(a) < REGULAR_LIMIT, axis=(1, 2)) & np.all(np.abs(b) < REGULAR_LIMIT, axis=(1, 2))
+        )
     if wild.any():
         rest = points[wild]
         rest[:, RATE_INDEX] = 0.0
@@ -377,5 +418,5 @@ def _shift_stages(values: np.ndarray, horizon: int, shift: int) -> np.ndarray:
     width = len(values) // horizon
     out = np.zeros_like(values)
     keep = max(horizon - shift, 0) * width
-    out[:keep] = values[len(values) - keep:] if keep else out[:0]
+    out[:keep] = values[len(values) - keep :] if keep else out[:0]
     return out

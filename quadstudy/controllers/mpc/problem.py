@@ -23,7 +23,9 @@ def resolved_input_bound(spec: MPCSpec) -> float | None:
     """The MPC's |u_i| bound (N) or None, as the case resolved it (``study.resolution``): a spec
     still saying ``hover`` was not built from a CaseSpec."""
     if spec.input_bound == "hover":
-        raise ValueError("input_bound 'hover' is resolved by the case (study.resolution): build the MPC from a CaseSpec")
+        raise ValueError(
+            "input_bound 'hover' is resolved by the case (study.resolution): build the MPC from a CaseSpec"
+        )
     return spec.input_bound
 
 
@@ -50,15 +52,33 @@ class MPCProblem:
     def of(cls, spec: MPCSpec, model: LinearModel) -> MPCProblem:
         stage, terminal, r, gain = weights(spec, model)
         return cls(
-            a=model.ad, b=model.bd, stage=stage, terminal=terminal, input_weight=r, lqr_gain=gain,
-            horizon=spec.horizon, prestabilizing=spec.condensing != "plain", input_bound=resolved_input_bound(spec),
+            a=model.ad,
+            b=model.bd,
+            stage=stage,
+            terminal=terminal,
+            input_weight=r,
+            lqr_gain=gain,
+            horizon=spec.horizon,
+            prestabilizing=spec.condensing != "plain",
+            input_bound=resolved_input_bound(spec),
             angle_bounds=None if spec.angle_bounds is None else np.asarray(spec.angle_bounds),
-            ref_index=np.concatenate([OUTPUT_INDEX, VELOCITY_INDEX]) if spec.velocity_reference else OUTPUT_INDEX)
+            ref_index=np.concatenate([OUTPUT_INDEX, VELOCITY_INDEX])
+            if spec.velocity_reference
+            else OUTPUT_INDEX,
+        )
 
     def key(self) -> tuple:
         """What the condensed QP depends on, as hashable data (the arrays' bytes; their shapes are
         fixed by the model's sizes and the horizon)."""
-        arrays = (self.a, self.b, self.stage, self.terminal, self.input_weight, self.condensing_gain, self.ref_index)
+        arrays = (
+            self.a,
+            self.b,
+            self.stage,
+            self.terminal,
+            self.input_weight,
+            self.condensing_gain,
+            self.ref_index,
+        )
         angles = None if self.angle_bounds is None else self.angle_bounds.tobytes()
         return (self.horizon, self.input_bound, angles, *(array.tobytes() for array in arrays))
 

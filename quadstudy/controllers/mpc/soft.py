@@ -49,15 +49,21 @@ class SoftQP:
         hessian[:n, :n] = qp.hessian
         hessian[n:, n:] = QUADRATIC_WEIGHT * scale * np.eye(angle_rows)
         self._linear = np.full(angle_rows, LINEAR_WEIGHT * scale)
-        c_in, c_angle, eye = qp.constraints[: self.input_rows], qp.constraints[self.input_rows:], np.eye(angle_rows)
+        c_in, c_angle, eye = (
+            qp.constraints[: self.input_rows],
+            qp.constraints[self.input_rows :],
+            np.eye(angle_rows),
+        )
         box = [np.hstack([np.eye(n), np.zeros((n, angle_rows))])] if qp.box_bound is not None else []
-        rows = np.vstack([
-            *box,
-            np.hstack([c_in, np.zeros((self.input_rows, angle_rows))]),
-            np.hstack([c_angle, eye]),
-            np.hstack([c_angle, -eye]),
-            np.hstack([np.zeros((angle_rows, n)), eye]),
-        ])
+        rows = np.vstack(
+            [
+                *box,
+                np.hstack([c_in, np.zeros((self.input_rows, angle_rows))]),
+                np.hstack([c_angle, eye]),
+                np.hstack([c_angle, -eye]),
+                np.hstack([np.zeros((angle_rows, n)), eye]),
+            ]
+        )
         self.backend = make_backend(backend, QPStructure(hessian, rows, False), settings)
         self._box = [] if qp.box_bound is None else [qp.box_bound]
 
@@ -66,8 +72,9 @@ class SoftQP:
         ``upper`` of the QP's rows); z is None when the soft QP has no usable solution either."""
         k_in, limit = self.input_rows, np.full(self.angle_rows, SLACK_LIMIT)
         l_angle, u_angle = lower[k_in:], upper[k_in:]
-        low = np.concatenate([*(-b for b in self._box), lower[:k_in], l_angle, l_angle - 2 * limit,
-                              np.zeros(self.angle_rows)])
+        low = np.concatenate(
+            [*(-b for b in self._box), lower[:k_in], l_angle, l_angle - 2 * limit, np.zeros(self.angle_rows)]
+        )
         high = np.concatenate([*self._box, upper[:k_in], u_angle + 2 * limit, u_angle, limit])
         result = self.backend.solve(np.concatenate([g, self._linear]), low, high, None, None)
         return (result.z[: self.n].copy() if result.status in USABLE else None), result.iterations

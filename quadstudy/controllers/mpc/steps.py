@@ -66,10 +66,16 @@ class StepMaps:
             thresholds.append(1.0 - ACTIVE_TOLERANCE * np.maximum(1.0, qp.box_bound) / qp.box_bound)
         thresholds = np.concatenate(thresholds)
         return cls(
-            maps_x=np.asfortranarray(np.vstack([u0_x, *rows_x])), offsets=windows @ np.vstack([u0_r, *rows_r]).T,
-            thresholds=thresholds, first_threshold=float(thresholds.min(initial=1.0)),
-            gradient_offsets=windows @ qp.grad_ref.T, minimiser_offsets=windows @ qp.unc_ref.T,
-            value_offsets=windows @ qp.value_ref.T, windows=windows, references=references)
+            maps_x=np.asfortranarray(np.vstack([u0_x, *rows_x])),
+            offsets=windows @ np.vstack([u0_r, *rows_r]).T,
+            thresholds=thresholds,
+            first_threshold=float(thresholds.min(initial=1.0)),
+            gradient_offsets=windows @ qp.grad_ref.T,
+            minimiser_offsets=windows @ qp.unc_ref.T,
+            value_offsets=windows @ qp.value_ref.T,
+            windows=windows,
+            references=references,
+        )
 
 
 class CaseRecord:
