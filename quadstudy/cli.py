@@ -70,7 +70,8 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     cls=_PlainHelpGroup,
-    help="Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's tables.",
+    help="Batch studies of MPC for quadcopters: run YAML studies, log to MCAP, regenerate the paper's "
+    "tables.",
 )
 
 
@@ -313,7 +314,8 @@ def validate(
     """Check a study file without running it (exit 2 and one line per problem if it is invalid)."""
     study = _load(study_file, inputs=InputLimits(max_file_size, max_horizon))
     typer.echo(
-        f"{study_file}: ok, study {study.name!r}, {_count(len(study.cases), 'case')}, {_count(study.steps, 'step')}"
+        f"{study_file}: ok, study {study.name!r}, {_count(len(study.cases), 'case')}, "
+        f"{_count(study.steps, 'step')}"
     )
     for line in study.advisories():
         typer.echo(f"note: {line}", err=True)
@@ -377,7 +379,8 @@ def report(
     if format == "html" and out is None and _stdout_is_terminal():
         _fail(
             [
-                "--format html: the page (megabytes, figures inline) is not for a terminal; give --out report.html"
+                "--format html: the page (megabytes, figures inline) is not for a terminal; give --out "
+                "report.html"
             ]
         )
     if out is not None:
@@ -526,7 +529,8 @@ def bench(
     ),
     max_horizon: int = _max_horizon(),
 ) -> None:
-    """Time one closed-loop MPC step per backend and horizon on the 3-D path, beside the floor u = G x + f (the unconstrained MPC's gain)."""
+    """Time one closed-loop MPC step per backend and horizon on the 3-D path, beside the floor
+    u = G x + f (the unconstrained MPC's gain)."""
     import json
     import sys
 

@@ -58,7 +58,8 @@ def cell(records, table, row, column):
     return next(r for r in records if (r["table"], r["row"], r["column"]) == (table, row, column))
 
 
-# The figures SPEC section 6 and the issue quote, to their 4 significant digits: regenerating the golden files cannot
+# The figures SPEC section 6 and the issue quote, to their 4 significant digits: regenerating the golden
+# files cannot
 # move these without this test failing too.
 HEADLINE = {
     "paper": {

@@ -86,7 +86,8 @@ def test_paper_studies_expand(tmp_path):
         ),
         (
             "study: s\nmatrix: {backend: [gurobi]}\n",
-            "study.yaml: matrix.backend[0]: expected one of 'proxsuite', 'cvxpy', 'daqp', got the string 'gurobi'",
+            "study.yaml: matrix.backend[0]: expected one of 'proxsuite', 'cvxpy', 'daqp', got the string "
+            "'gurobi'",
         ),
         ("study: s\nmatrix: {horizon: []}\n", "study.yaml: matrix.horizon: expected at least 1 entry, got 0"),
         (

@@ -113,7 +113,8 @@ def test_the_horizon_bound_follows_the_machine_and_can_be_raised(tmp_path):
     path = tmp_path / "study.yaml"
     path.write_text("study: s\nmatrix:\n  horizon: [5, 200]\n")
     assert refused(path, InputLimits(max_horizon=100))[0].startswith(
-        f"{path}: matrix.horizon[1]: horizon 200 is more than the limit of 100 (--max-horizon): one case would need"
+        f"{path}: matrix.horizon[1]: horizon 200 is more than the limit of 100 (--max-horizon): one case "
+        "would need"
     )
     assert len(load_study(path, inputs=InputLimits(max_horizon=200)).cases) == 2
 

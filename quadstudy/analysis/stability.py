@@ -40,7 +40,8 @@ TERMINAL_ORDER = ("dare", "stage", "none")
 VERDICTS = {
     "diverged": "the run stopped: the state left divergence_limit (status diverged)",
     "lost": "the run stopped: the position error left tracking_limit (status lost)",
-    "growing": f"final position error > {GROWTH_FACTOR:g} x the first half's largest (and > {GROWTH_FLOOR_M:g} m)",
+    "growing": f"final position error > {GROWTH_FACTOR:g} x the first half's largest "
+    f"(and > {GROWTH_FLOOR_M:g} m)",
     "not converging": f"fixed-point reference, final error > {CONVERGED_FRACTION:g} x the largest error",
     "decrease holds": "V*(k+1) - V*(k) + l(k) <= tol at every checked step (eq. 5.2)",
     "V* non-increasing": "V* never increased, but the Lyapunov decrease fails at some step",
@@ -235,7 +236,8 @@ def stability_row(record: CaseRecord) -> dict:
 
 
 def stability_table(records: list[CaseRecord]) -> list[dict]:
-    """Rows for every MPC case that logged a V*, sorted by study, reference, terminal (``TERMINAL_ORDER``), N."""
+    """Rows for every MPC case that logged a V*, sorted by study, reference, terminal
+    (``TERMINAL_ORDER``), N."""
     rows = [stability_row(r) for r in records if r.is_mpc and np.any(np.isfinite(r.trajectory.cost))]
     return sorted(
         rows,

@@ -73,7 +73,7 @@ class Controller(ABC):
         """The effective settings of the solver the controller uses, for the case log ({}: none)."""
         return {}
 
-    def finish(self) -> None:
+    def finish(self) -> None:  # noqa: B027 (an optional hook: most controllers defer nothing)
         """Called once after the last step: fill what the log defers (e.g. stage costs)."""
 
     def initial_controller_state(self) -> np.ndarray:

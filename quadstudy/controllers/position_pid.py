@@ -4,7 +4,8 @@
   deviation (N) asking the vertical acceleration 4 u_z / m; at a tilt the rotors give it divided by
   cos(phi) cos(theta) (thrust tilt compensation; none at hover, so the paper's z loop is unchanged).
 - x, y: position PD to a desired acceleration, a = rddot + kp_xy (r - p) + kd_xy (rdot - pdot)
-  (m/s^2; reference velocity analytic, ``references``; acceleration ``targets``), turned into the roll and pitch that produce it at
+  (m/s^2; reference velocity analytic, ``references``; acceleration ``targets``), turned into the
+  roll and pitch that produce it at
   hover, theta_d = a_x / g and phi_d = -a_y / g (the couplings A[6,4] = g, A[7,3] = -g of eq. 2.16;
   written for small yaw, which the yaw hold keeps), each limited to +-``max_tilt``.
 - attitude and yaw hold: alpha = kp (angle_d - angle) - kd rate (rad/s^2) per axis, psi_d = psi_r.
@@ -63,7 +64,8 @@ class Cascade:
         self.mixer = torque_mixer(model)
         if spec.input_bound == "hover":
             raise ValueError(
-                "input_bound 'hover' is resolved by the case (study.resolution): build the PID from a CaseSpec"
+                "input_bound 'hover' is resolved by the case (study.resolution): build the PID from a "
+                "CaseSpec"
             )
         self.bound = spec.input_bound
 
@@ -133,7 +135,8 @@ class CascadeLaw:
 
 
 class ContinuousPositionPID(ContinuousPID):
-    """The cascade in continuous time (``CascadeLaw``); the simulator logs the rotors at their bound at t_k."""
+    """The cascade in continuous time (``CascadeLaw``); the simulator logs the rotors at their bound
+    at t_k."""
 
     def __init__(self, spec) -> None:
         super().__init__(spec)

@@ -74,7 +74,8 @@ def reference_description(record: CaseRecord) -> str:
     if reference.kind == "step":
         return f"step {reference.axis} = {reference.value:g} from t = {reference.time:g} s"
     if reference.kind == "chirp":
-        return f"chirp {reference.axis} = {reference.offset:g} + {reference.amplitude:g} sin({reference.rate:g} t²)"
+        offset, amplitude, rate = reference.offset, reference.amplitude, reference.rate
+        return f"chirp {reference.axis} = {offset:g} + {amplitude:g} sin({rate:g} t²)"
     if reference.kind == "path3d":
         return "3-D path (eqs. 6.2-6.4, tracking)"
     return reference.kind
@@ -625,7 +626,8 @@ def _rmse_panel(ax: Axes, records: list[CaseRecord], t_max: float | None) -> Non
     horizons = [r.horizon for r in records]
     window = [r.trajectory.time <= t_max + 1e-9 if t_max is not None else slice(None) for r in records]
     flown = [
-        (r.trajectory.outputs[keep, :3], r.trajectory.reference[keep, :3]) for r, keep in zip(records, window, strict=False)
+        (r.trajectory.outputs[keep, :3], r.trajectory.reference[keep, :3])
+        for r, keep in zip(records, window, strict=False)
     ]
     diverged = np.array([r.trajectory.status in STOPPED_STATUSES for r in records])
     series = {name: [metrics.rmse(y[:, i], ref[:, i]) for y, ref in flown] for i, name in enumerate("xyz")}

@@ -135,7 +135,8 @@ def _profile(profile: str, rows: pd.DataFrame, root: Path) -> ProfileResults:
     """One row per case id: the newest summary wins; a note names every case found twice."""
     rows = rows.sort_values("_mtime", kind="stable")
     notes = [
-        f"{case_id}: found in {len(group)} folders ({', '.join(group[SOURCE])}); using {group[SOURCE].iloc[-1]}"
+        f"{case_id}: found in {len(group)} folders ({', '.join(group[SOURCE])}); using "
+        f"{group[SOURCE].iloc[-1]}"
         for case_id, group in rows.groupby("case_id", sort=True)
         if len(group) > 1
     ]

@@ -212,7 +212,8 @@ _EXPONENT = re.compile(r"(?<![\w.])(-?\d+(?:\.\d+)?)e([+-]?)0*(\d+)(?![\w.])")
 
 
 def latex_text(text: str) -> str:
-    """``text`` escaped for LaTeX, its numbers with an exponent in math mode: 7.5e-07 -> $7.5 \\times 10^{-7}$."""
+    """``text`` escaped for LaTeX, its numbers with an exponent in math mode:
+    7.5e-07 -> $7.5 \\times 10^{-7}$."""
     return _EXPONENT.sub(
         lambda m: rf"${m[1]} \times 10^{{{'-' if m[2] == '-' else ''}{m[3]}}}$", latex_escape(text)
     )

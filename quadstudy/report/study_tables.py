@@ -299,7 +299,8 @@ def parse_compare(text: str) -> tuple[str, str, str]:
 
 
 def _matches(values: pd.Series, labels: pd.Series, text: str) -> pd.Series:
-    """Cases whose axis value reads ``text``: as its label (N5), its value (5) or an equal number (2 = 2.0)."""
+    """Cases whose axis value reads ``text``: as its label (N5), its value (5) or an equal number
+    (2 = 2.0)."""
     number = pd.to_numeric(pd.Series([text]), errors="coerce").iloc[0]
     numeric = pd.to_numeric(values.where(values != NOT_APPLICABLE), errors="coerce")
     return (

@@ -202,7 +202,8 @@ def _cell(
 def _finish(table: Table, results: ProfileResults, study: str) -> Table:
     """Mark a table without any case (no cell, or every cell missing): it prints what to run."""
     if all(cell.status == MISSING for cell in table.cells):
-        table.missing = f"no `{study}` cases in profile `{results.profile}`: {how_to_get(results.profile, study, results.root)}"
+        hint = how_to_get(results.profile, study, results.root)
+        table.missing = f"no `{study}` cases in profile `{results.profile}`: {hint}"
     return table
 
 

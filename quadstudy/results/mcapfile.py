@@ -150,7 +150,8 @@ def _chunks(ids, times, sequences, payloads, preamble: bytes, chunk_size: int):
         last = first + max(1, int(np.searchsorted(ends, chunk_size, side="right")))
         offsets = np.concatenate(([offset0], ends[: last - first - 1])).tolist()
         parts = [preamble] if first == 0 else []
-        parts += [piece for pair in zip(headers[first:last], payloads[first:last], strict=False) for piece in pair]
+        pairs = zip(headers[first:last], payloads[first:last], strict=False)
+        parts += [piece for pair in pairs for piece in pair]
         indexes: dict[int, tuple[list[int], list[int]]] = {}
         for channel_id, t, offset in zip(ids[first:last], times[first:last], offsets, strict=False):
             entry = indexes.setdefault(channel_id, ([], []))

@@ -275,7 +275,8 @@ def _encode_solver(traj: Trajectory, samples: int) -> list[bytes]:
         _nullable("cost", traj.cost, samples),
         _booleans("qp_solved", traj.qp_solved, samples),
         _counts("active_constraints", traj.active_constraints, samples),
-        _nullable("stage_cost", traj.stage_cost, samples), strict=False,
+        _nullable("stage_cost", traj.stage_cost, samples),
+        strict=False,
     )
     keys = tuple(TOPIC_SCHEMAS["/solver"]["properties"])
     return [orjson.dumps(dict(zip(keys, values, strict=False))) for values in columns]

@@ -346,7 +346,8 @@ def format_table(rows: list[dict]) -> str:
     """A markdown table of the rows (times in us, ratio = median / floor median, qp overhead = qp median /
     raw qp median)."""
     header = (
-        "| backend | N | median us | p90 us | p99 us | max us | x floor | qp share | qp median us | qp p99 us "
+        "| backend | N | median us | p90 us | p99 us | max us | x floor | qp share | qp median us | qp p99 "
+        "us "
         "| raw qp median us | qp overhead | first solve us | max_dev | floor us | numpy floor us |"
     )
     lines = [header, "|" + "---|" * (header.count("|") - 1)]
@@ -359,10 +360,13 @@ def format_table(rows: list[dict]) -> str:
 
     for row in rows:
         lines.append(
-            f"| {row['backend']} | {row['N']} | {row['median_us']:.1f} | {row['p90_us']:.1f} | {row['p99_us']:.1f} "
-            f"| {row['max_us']:.1f} | {row['ratio']:.1f} | {row['qp_share']:.2f} | {optional(row['qp_median_us'])} "
+            f"| {row['backend']} | {row['N']} | {row['median_us']:.1f} | {row['p90_us']:.1f} | "
+            f"{row['p99_us']:.1f} "
+            f"| {row['max_us']:.1f} | {row['ratio']:.1f} | {row['qp_share']:.2f} | "
+            f"{optional(row['qp_median_us'])} "
             f"| {optional(row['qp_p99_us'])} | {optional(row['raw_qp_median_us'], '.1f')} "
-            f"| {optional(row['qp_overhead'], '.2f')} | {optional(row['first_solve_us'])} | {deviation(row['max_dev'])} "
+            f"| {optional(row['qp_overhead'], '.2f')} | {optional(row['first_solve_us'])} | "
+            f"{deviation(row['max_dev'])} "
             f"| {row['floor_median_us']:.2f} | {row['numpy_floor_median_us']:.2f} |"
         )
     return "\n".join(lines) + "\n"

@@ -28,7 +28,10 @@ class RunStopped(QuadstudyError):
         progress = f"{written} of {total} cases written"
         if isinstance(cause, QuadstudyError):  # a results file could not be written
             self.exit_code = EXIT_BAD_INPUT
-            last = f"{cause.lines[-1]}; {progress} (listed in {folder}/summary.csv); fix it and rerun with --resume"
+            last = (
+                f"{cause.lines[-1]}; {progress} (listed in {folder}/summary.csv); "
+                "fix it and rerun with --resume"
+            )
             lines = [*cause.lines[:-1], last]
         else:
             self.exit_code = EXIT_SIGTERM if isinstance(cause, Terminated) else EXIT_SIGINT

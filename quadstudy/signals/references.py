@@ -80,7 +80,8 @@ class StepReference(_Reference):
 
 
 class ChirpReference(_Reference):
-    """``axis`` = offset + amplitude sin(rate t^2) (eq. 6.1: z_r = 1 + sin(0.1 t^2)); others at ``initial``."""
+    """``axis`` = offset + amplitude sin(rate t^2) (eq. 6.1: z_r = 1 + sin(0.1 t^2)); others at
+    ``initial``."""
 
     kind: Literal["chirp"] = Field(description="selects this reference: a chirp (eq. 6.1) on one axis")
     axis: Literal["x", "y", "z", "psi"] = Field("z", description="the output that follows the chirp")
@@ -165,7 +166,8 @@ class CircleReference(_Reference):
         return np.column_stack([-speed * np.sin(angle), speed * np.cos(angle), climb])
 
     def accelerations(self, t):
-        """Centripetal, towards the centre: -radius rate^2 (cos(rate t), sin(rate t), 0) (the climb is steady)."""
+        """Centripetal, towards the centre: -radius rate^2 (cos(rate t), sin(rate t), 0) (the climb is
+        steady)."""
         t = np.asarray(t, dtype=float)
         angle, centripetal = self.rate * t, self.radius * self.rate**2
         return np.column_stack([-centripetal * np.cos(angle), -centripetal * np.sin(angle), np.zeros_like(t)])
@@ -413,6 +415,14 @@ def read_reference_csv(path: Path) -> list[list[float]]:
 
 
 Reference = Annotated[
-    HoverReference | StepReference | ChirpReference | PathReference | CircleReference | Figure8Reference | WaypointReference | SplineReference | FileReference,
+    HoverReference
+    | StepReference
+    | ChirpReference
+    | PathReference
+    | CircleReference
+    | Figure8Reference
+    | WaypointReference
+    | SplineReference
+    | FileReference,
     Field(discriminator="kind"),
 ]

@@ -68,8 +68,8 @@ class CaseSettings(BaseModel):
     tracking_limit: PositiveFloat | Literal["auto", "never"] = Field(
         "auto",
         description="a position error |p - p_ref| beyond this (m), after it was once within it, "
-        f"= lost; 'auto': {AUTO_TRACKING_LIMIT:g} m, except in the paper's setting (linear plant, the hover MPC "
-        "or a PID): never",
+        f"= lost; 'auto': {AUTO_TRACKING_LIMIT:g} m, except in the paper's setting (linear plant, the "
+        "hover MPC or a PID): never",
     )
     may_diverge: bool = Field(
         False, description="a diverged or lost case is a finding of the study, not a failure"

@@ -249,7 +249,8 @@ class Study:
         if not moving:
             return []
         return [
-            f"{self.source}: {len(moving)} case(s) (first: {moving[0].id}) fly a PID with loops 'altitude' (the "
+            f"{self.source}: {len(moving)} case(s) (first: {moving[0].id}) fly a PID with loops 'altitude' "
+            "(the "
             f"default, the paper's: z only) on a reference that moves in x or y, which it does not follow; "
             f"loops 'position' flies x, y, z and heading"
         ]

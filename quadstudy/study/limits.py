@@ -92,7 +92,8 @@ class InputLimits:
         need = BYTES_PER_HORIZON_SQUARED * horizon**2 / 2**30
         return (
             f"horizon {horizon} is more than the limit of {self.max_horizon} (--max-horizon): one case would "
-            f"need about {need:.3g} GiB of memory ({BYTES_PER_HORIZON_SQUARED} bytes x N^2), this machine has "
+            f"need about {need:.3g} GiB of memory ({BYTES_PER_HORIZON_SQUARED} bytes x N^2), this machine "
+            "has "
             f"{machine_memory() / 2**30:.0f} GiB"
         )
 

@@ -87,7 +87,8 @@ def _describe(item: dict, root: type[BaseModel]) -> str:
         return _unknown_key(str(loc[-1]), _models_at(root, loc[:-1]), root)
     if kind == "union_tag_invalid":
         kinds = _quoted(ctx.get("expected_tags", ""))
-        return f"unknown kind {ctx.get('tag')!r}{_suggest(str(ctx.get('tag')), kinds)} (kinds: {', '.join(kinds)})"
+        tag = ctx.get("tag")
+        return f"unknown kind {tag!r}{_suggest(str(tag), kinds)} (kinds: {', '.join(kinds)})"
     if kind == "union_tag_not_found":
         kinds = [tag for model in _models_at(root, loc) for tag in _kinds(model)]
         return f"missing (kinds: {', '.join(kinds)})" if kinds else "missing"
@@ -113,7 +114,8 @@ def _describe(item: dict, root: type[BaseModel]) -> str:
     if kind in ("too_short", "too_long"):
         bound = ctx.get("min_length") if kind == "too_short" else ctx.get("max_length")
         entries = "entry" if bound == 1 else "entries"
-        return f"expected {'at least' if kind == 'too_short' else 'at most'} {bound} {entries}, got {ctx.get('actual_length')}"
+        least = "at least" if kind == "too_short" else "at most"
+        return f"expected {least} {bound} {entries}, got {ctx.get('actual_length')}"
     if kind == "string_pattern_mismatch" and ctx.get("pattern") == NAME_PATTERN:
         return (
             f"{value!r} is not a name: letters, digits, '_' and '.', starting with a letter or digit "

@@ -62,7 +62,8 @@ def copy_shipped(directory: Path) -> list[Path]:
     exists already (``QuadstudyError``): a study someone edited is never overwritten."""
     directory = Path(directory)
     targets = [(shipped_folder() / name, directory / name) for name in shipped_files()]
-    existing = [str(name) for name, (_, target) in zip(shipped_files(), targets, strict=False) if target.exists()]
+    pairs = zip(shipped_files(), targets, strict=False)
+    existing = [str(name) for name, (_, target) in pairs if target.exists()]
     if existing:
         raise QuadstudyError(
             f"{directory}: {', '.join(existing)} exist there already; nothing was copied "

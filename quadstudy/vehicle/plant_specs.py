@@ -8,7 +8,7 @@ aerodynamic or motor coefficients; the defaults are rotorpy's AscTec Hummingbird
 from __future__ import annotations
 
 import difflib
-from typing import Literal, Union
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat
 
@@ -43,7 +43,7 @@ class RotorpyPlantSpec(BaseModel):
     )
 
 
-PlantSpec = Union[Literal["linear", "nonlinear"], RotorpyPlantSpec]
+PlantSpec = Literal["linear", "nonlinear"] | RotorpyPlantSpec
 PLANT_NAMES = ("linear", "nonlinear", "rotorpy")
 
 
@@ -62,7 +62,8 @@ def plant_spec(value):
 
 
 def plant_label(plant: PlantSpec) -> str:
-    """The plant's name in summaries: linear, nonlinear, rotorpy, rotorpy-noaero, rotorpy-nolag, rotorpy-ideal."""
+    """The plant's name in summaries: linear, nonlinear, rotorpy, rotorpy-noaero, rotorpy-nolag,
+    rotorpy-ideal."""
     if isinstance(plant, str):
         return plant
     missing = [name for name, on in (("aero", plant.aero), ("lag", plant.motor_lag)) if not on]

@@ -7,7 +7,8 @@ its last state and input; before the first plan: x_k and hover thrust). The stag
 linearisation at that point of the exact zero-order-hold map F(x, u) (the nonlinear model flown over
 Ts with u held, SPEC section 4):
 
-    x_{i+1} = A_i x_i + B_i u_i + d_i,   A_i = dF/dx,  B_i = dF/du,  d_i = F(xb_i, ub_i) - A_i xb_i - B_i ub_i,
+    x_{i+1} = A_i x_i + B_i u_i + d_i,   A_i = dF/dx,  B_i = dF/du,
+    d_i = F(xb_i, ub_i) - A_i xb_i - B_i ub_i,
 
 the sensitivities integrated with the flight (``affine_stage``). So the trim (the thrust that holds a
 tilted, moving vehicle) is in d_i, and the stage is exact at its point whatever the attitude; at hover
@@ -399,7 +400,8 @@ def _regular_stages(x: np.ndarray, u: np.ndarray, params, ts: float):
 
 
 class _Plan:
-    """The last usable plan: its step, states x_{k+1..k+N} (N, 12), inputs (N, 4), z (4N,), row multipliers."""
+    """The last usable plan: its step, states x_{k+1..k+N} (N, 12), inputs (N, 4), z (4N,), row
+    multipliers."""
 
     def __init__(self, step, states, inputs, z, duals) -> None:
         self.step, self.states, self.inputs, self.z, self.duals = step, states, inputs, z, duals

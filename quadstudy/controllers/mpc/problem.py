@@ -33,7 +33,8 @@ def resolved_input_bound(spec: MPCSpec) -> float | None:
 class MPCProblem:
     """a (12, 12), b (12, 4): the discrete model; stage Q_s, terminal P (12, 12), input_weight R
     (4, 4); lqr_gain K (4, 12) (the DARE's, eq. 4.4); prestabilizing: condense in u_i = -K x_i + v_i
-    (else u_i = v_i); input_bound: |u_i| bound (N, resolved by the case) or None; angle_bounds (3,) |phi, theta, psi|
+    (else u_i = v_i); input_bound: |u_i| bound (N, resolved by the case) or None; angle_bounds (3,)
+    |phi, theta, psi|
     bounds (rad) or None; ref_index: the state entries the reference preview holds per stage."""
 
     a: np.ndarray
