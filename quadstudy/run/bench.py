@@ -270,24 +270,12 @@ def reference_inputs(case: CaseSpec, states: np.ndarray) -> np.ndarray:
     import clarabel
     from scipy import sparse
 
-    from quadstudy.backends.proxsuite_sparse import sparse_mpc
     from quadstudy.controllers.mpc.problem import MPCProblem
-    from quadstudy.vehicle.model import ANGLE_INDEX
 
     _, model = case_models(case)
     horizon = case.controller.horizon
     problem = MPCProblem.of(case.controller, model)
-    data = sparse_mpc(
-        problem.a,
-        problem.b,
-        problem.stage,
-        problem.terminal,
-        problem.input_weight,
-        horizon,
-        problem.input_bound,
-        problem.angle_bounds,
-        ANGLE_INDEX,
-    )
+    data = problem.sparse()
     n_u, n_eq, n_in = data.n_u, data.dynamics.shape[0], data.rows.shape[0]
     cones = [clarabel.ZeroConeT(n_eq)] + ([clarabel.NonnegativeConeT(2 * n_in)] if n_in else [])
     matrix = sparse.vstack([data.dynamics, data.rows, -data.rows], format="csc")

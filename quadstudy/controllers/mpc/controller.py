@@ -33,7 +33,7 @@ from quadstudy.controllers.mpc.soft import SoftQP
 from quadstudy.controllers.mpc.steps import CaseRecord, StepMaps
 from quadstudy.controllers.specs import MPCSpec
 from quadstudy.controllers.statuses import SOFT, UNCONSTRAINED
-from quadstudy.vehicle.model import ANGLE_INDEX, N_INPUTS, N_STATES
+from quadstudy.vehicle.model import N_INPUTS, N_STATES
 
 #: (k, x, g, l, u, warm start) -> the backend's answer for step k (``MPCController._solver``).
 Solve = Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple | None], QPResult]
@@ -235,20 +235,10 @@ def preview_windows(
 
 def sparse_backend(problem: MPCProblem, qp: CondensedQP, settings: dict):
     """(the sparse formulation's solver, the map X_ref -> its states' gradient (12N, N r))."""
-    from quadstudy.backends.proxsuite_sparse import SparseProxsuite, sparse_mpc
+    from quadstudy.backends.proxsuite_sparse import SparseProxsuite
 
     horizon = problem.horizon
-    data = sparse_mpc(
-        problem.a,
-        problem.b,
-        problem.stage,
-        problem.terminal,
-        problem.input_weight,
-        horizon,
-        problem.input_bound,
-        problem.angle_bounds,
-        ANGLE_INDEX,
-    )
+    data = problem.sparse()
     ref_columns = (np.arange(horizon)[:, None] * N_STATES + qp.ref_index[None, :]).ravel()
     weights_full = np.zeros((N_STATES * horizon, N_STATES * horizon))
     for i, block in enumerate(data.state_weights):

@@ -11,6 +11,7 @@ from scipy.linalg import solve_discrete_are
 
 from quadstudy.controllers.specs import MPCSpec
 from quadstudy.vehicle.model import (
+    ANGLE_INDEX,
     N_INPUTS,
     N_STATES,
     OUTPUT_INDEX,
@@ -87,6 +88,23 @@ class MPCProblem:
     def condensing_gain(self) -> np.ndarray:
         """(4, 12) the K of the condensing's u_i = -K x_i + v_i: the LQR gain, or zeros (plain)."""
         return self.lqr_gain if self.prestabilizing else np.zeros_like(self.lqr_gain)
+
+    def sparse(self):
+        """This problem's QP in the sparse form (states and inputs as variables, the dynamics as
+        equalities): ``backends.proxsuite_sparse.sparse_mpc`` of its data."""
+        from quadstudy.backends.proxsuite_sparse import sparse_mpc
+
+        return sparse_mpc(
+            self.a,
+            self.b,
+            self.stage,
+            self.terminal,
+            self.input_weight,
+            self.horizon,
+            self.input_bound,
+            self.angle_bounds,
+            ANGLE_INDEX,
+        )
 
 
 def weights(spec: MPCSpec, model: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
