@@ -17,7 +17,7 @@ from quadstudy import __version__
 from quadstudy.backends import REGISTRY
 from quadstudy.errors import EXIT_BAD_INPUT, EXIT_CASE_FAILED, EXIT_INTERNAL, QuadstudyError
 from quadstudy.results.atomic import shown
-from quadstudy.run.stop import EXIT_SIGINT
+from quadstudy.run.stop import EXIT_SIGINT, EXIT_SIGTERM, Terminated
 from quadstudy.study.limits import (
     DEFAULT_MAX_CASES,
     DEFAULT_MAX_FILE_BYTES,
@@ -127,10 +127,10 @@ def command(function: Callable) -> Callable:
             if _DEBUG["on"]:
                 raise
             _fail(error.lines, error.exit_code)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, Terminated) as cause:  # outside a run's own handling (nothing to count)
             if _DEBUG["on"]:
                 raise
-            _fail(["interrupted"], EXIT_SIGINT)
+            _fail(["interrupted"], EXIT_SIGTERM if isinstance(cause, Terminated) else EXIT_SIGINT)
         except Exception as error:
             if _DEBUG["on"]:
                 raise

@@ -212,6 +212,13 @@ def start_run(study: Path, out: Path, *options: str) -> subprocess.Popen:
     )
 
 
+#: 130 cases: more than one batch of durable logs (results.commit: 64), so logs appear while the run
+#: goes on even on a machine where it runs fast, and a signal sent after the first log lands mid-run.
+MORE_THAN_A_BATCH = MANY.replace(
+    "seed: [0,", "seed: [" + ", ".join(str(seed) for seed in range(20, 73)) + ", 0,"
+)
+
+
 def wait_for_logs(folder: Path, count: int, process: subprocess.Popen, seconds: float = 180) -> None:
     """Until ``count`` logs are written (the run is past its start-up, its workers are up); fails the
     test if the run ends or ``seconds`` pass first (on a loaded machine start-up takes long), so
@@ -250,10 +257,7 @@ def _state(pid: int) -> str:
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc for the worker processes")
 @pytest.mark.parametrize("sig, to_group, code", [(signal.SIGINT, True, 130), (signal.SIGTERM, False, 143)])
 def test_an_interrupted_run_says_how_far_it_got_and_its_workers_go(tmp_path, sig, to_group, code):
-    study, out = (
-        write(tmp_path, MANY.replace("seed: [0,", "seed: [20, 21, 22, 23, 24, 25, 26, 27, 0,")),
-        tmp_path / "out",
-    )
+    study, out = write(tmp_path, MORE_THAN_A_BATCH), tmp_path / "out"
     process = start_run(study, out, "--jobs", "2")
     wait_for_logs(out / "many", 1, process)
     workers = children(process.pid)
@@ -262,7 +266,7 @@ def test_an_interrupted_run_says_how_far_it_got_and_its_workers_go(tmp_path, sig
     lines = [line for line in stderr.splitlines() if line.strip()]
     assert process.returncode == code and len(lines) == 1, stderr
     assert lines[0].startswith("interrupted: ") and lines[0].endswith(
-        " of 40 cases written; rerun with --resume"
+        " of 130 cases written; rerun with --resume"
     )
     written = int(lines[0].split()[1])
     assert len(summary(out / "many")) == written == len(list((out / "many").glob("*.mcap")))
@@ -271,7 +275,7 @@ def test_an_interrupted_run_says_how_far_it_got_and_its_workers_go(tmp_path, sig
 
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc for the worker processes")
 def test_workers_exit_when_the_main_process_is_killed(tmp_path):
-    study, out = write(tmp_path, MANY), tmp_path / "out"
+    study, out = write(tmp_path, MORE_THAN_A_BATCH), tmp_path / "out"
     process = start_run(study, out, "--jobs", "2")
     wait_for_logs(out / "many", 1, process)
     workers = children(process.pid)

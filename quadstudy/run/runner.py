@@ -233,7 +233,10 @@ def run_study(
         if client is not None:
             executors.close_dask(client)
     if out_dir is not None:
-        write_summary(out_dir / SUMMARY_FILE, (outcome.row for outcome in outcomes))
+        try:  # an interrupt here: every log is written, the summary (atomic) may not be
+            write_summary(out_dir / SUMMARY_FILE, (outcome.row for outcome in outcomes))
+        except (KeyboardInterrupt, Terminated) as cause:
+            raise RunStopped(cause, len(outcomes), len(cases), out_dir) from None
     return outcomes
 
 
