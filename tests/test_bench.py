@@ -134,3 +134,47 @@ def test_replay_rebuilds_the_qps_the_run_solved(backend):
             np.testing.assert_array_equal(rebuilt, original)
     times = raw_solve_times(backend, controller.qp, case.controller.solver_settings, seen)
     assert times.shape == (len(seen),) and np.all(times > 0)
+
+
+#: The state at step 184 of the m = 2 path with proxsuite at N = 10, where Clarabel at the reference's
+#: tolerances stops at its iteration limit with inputs of 1e17 (the bench's max_dev was then 1.0).
+STALLING_STATE = [
+    -3.9465001926350913,
+    23.026011252275282,
+    36.79984803190205,
+    2.6798155171689375,
+    0.40229091141583034,
+    -0.0039670875404078315,
+    3.1237256517875056,
+    28.819732119250304,
+    1.000644176681088,
+    3.334442841446568,
+    -0.3194854125606088,
+    -0.005336945357908581,
+]
+
+
+def test_the_reference_takes_only_a_solved_answer():
+    """Where Clarabel's first attempt stalls, the reference is the QP's solution all the same: the one
+    proxsuite's step finds there (polished on its active set: a verified KKT point)."""
+    import numpy as np
+
+    from quadstudy.run.bench import bench_case, reference_solver
+
+    case = bench_case("proxsuite", 10, 200, 2.0)
+    controller, k, x = case.controller.build(), 184, np.array(STALLING_STATE)
+    _start_at(controller, case)
+    exact = controller.step(k, x).u
+    np.testing.assert_allclose(reference_solver(case)(k, x), exact, atol=1e-5)
+
+
+def _start_at(controller, case) -> None:
+    """``controller`` started on ``case`` as ``simulate`` starts it (no step taken)."""
+    import numpy as np
+
+    from quadstudy.controllers.base import StepLog
+    from quadstudy.run.simulate import case_models
+
+    _, model = case_models(case)
+    times = case.sample_time * np.arange(case.samples)
+    controller.start(model, case.reference, times, StepLog.empty(case.samples), np.zeros(12))

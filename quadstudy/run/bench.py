@@ -35,7 +35,8 @@ Row keys (``ROW_KEYS``; all times in microseconds, per step):
         formulation, the trajectory MPC, or without QP steps; qp_overhead = qp_median_us / raw_qp_median_us;
     warm_share: share of steps where the backend answered with 0 solver iterations (the shifted
         plan's active set verified as optimal, see proxsuite's ``guess_active_set``);
-    max_dev: max over steps and rotors of |u_0 - u_0(reference)|, over the max of |u_0(reference)|;
+    max_dev: max over steps and rotors of |u_0 - u_0(reference)|, over the max of |u_0(reference)|
+        (NaN if the reference found no solution at some step, ``reference_solver``);
     floor_median_us: median of the floor's step; ratio = median_us / floor_median_us;
     numpy_floor_median_us: the same floor written the plain numpy way, ``F[k] + G @ x`` (numpy's
         dispatch makes it about twice the BLAS floor), for comparison with figures measured so;
@@ -108,6 +109,8 @@ REFERENCE_SETTINGS = {
     "tol_ktratio": 1e-9,
     "verbose": False,
 }
+#: What the reference solve changes when Clarabel does not solve a QP with ``REFERENCE_SETTINGS``.
+REFERENCE_RETRY = {"equilibrate_enable": False}
 
 
 #: Bench names that select an MPC formulation besides the backend: ``proxsuite-sparse``; or the
@@ -265,8 +268,17 @@ def _setup_ms(case: CaseSpec) -> float:
 
 
 def reference_inputs(case: CaseSpec, states: np.ndarray) -> np.ndarray:
-    """(K, 4) u_0 at each state from the sparse form of SPEC section 2's QP (states and inputs as
-    variables, the dynamics as equalities; no condensing), solved tightly by Clarabel, cold."""
+    """(K, 4) u_0 at each state (``reference_solver``); a row of NaN where Clarabel found no solution."""
+    solve = reference_solver(case)
+    return np.array([solve(k, x) for k, x in enumerate(states)]).reshape(len(states), -1)
+
+
+def reference_solver(case: CaseSpec):
+    """(k, x) -> u_0 (4,) at state x of step k from the sparse form of SPEC section 2's QP (states and
+    inputs as variables, the dynamics as equalities; no condensing), solved tightly by Clarabel, cold.
+    Only a ``Solved`` answer counts: on a QP where Clarabel's equilibration stalls at these
+    tolerances (``MaxIterations`` with inputs of 1e17, seen once on the m = 2 path at N = 10), it is
+    solved again without it (``REFERENCE_RETRY``); NaN when that fails too."""
     import clarabel
     from scipy import sparse
 
@@ -274,30 +286,30 @@ def reference_inputs(case: CaseSpec, states: np.ndarray) -> np.ndarray:
 
     _, model = case_models(case)
     horizon = case.controller.horizon
-    problem = MPCProblem.of(case.controller, model)
-    data = problem.sparse()
+    data = MPCProblem.of(case.controller, model).sparse()
     n_u, n_eq, n_in = data.n_u, data.dynamics.shape[0], data.rows.shape[0]
     cones = [clarabel.ZeroConeT(n_eq)] + ([clarabel.NonnegativeConeT(2 * n_in)] if n_in else [])
     matrix = sparse.vstack([data.dynamics, data.rows, -data.rows], format="csc")
-    limits = np.concatenate([data.bound, data.bound])
-    settings = clarabel.DefaultSettings()
-    for key, value in REFERENCE_SETTINGS.items():
-        setattr(settings, key, value)
-    out = np.zeros((len(states), n_u))
-    for k, x in enumerate(states):
+    hessian, limits = sparse.triu(data.hessian, format="csc"), np.concatenate([data.bound, data.bound])
+    attempts = []
+    for variant in ({}, REFERENCE_RETRY):
+        settings = clarabel.DefaultSettings()
+        for key, value in {**REFERENCE_SETTINGS, **variant}.items():
+            setattr(settings, key, value)
+        attempts.append(settings)
+
+    def solve(k: int, x: np.ndarray) -> np.ndarray:
         x_ref = case.reference.states(
             case.sample_time * np.arange(k + 1, k + 1 + horizon), case.controller.velocity_reference
         )
-        solution = clarabel.DefaultSolver(
-            sparse.triu(data.hessian, format="csc"),
-            data.gradient(x_ref),
-            matrix,
-            np.concatenate([data.equality_rhs(x), limits]),
-            cones,
-            settings,
-        ).solve()
-        out[k] = np.asarray(solution.x)[:n_u]
-    return out
+        gradient, rhs = data.gradient(x_ref), np.concatenate([data.equality_rhs(x), limits])
+        for settings in attempts:
+            solution = clarabel.DefaultSolver(hessian, gradient, matrix, rhs, cones, settings).solve()
+            if solution.status == clarabel.SolverStatus.Solved:
+                return np.asarray(solution.x)[:n_u]
+        return np.full(n_u, np.nan)
+
+    return solve
 
 
 def run_repeated(backend: str, horizon: int, steps: int = 100, mass: float = 20.0, repeats: int = 1) -> dict:
