@@ -6,13 +6,19 @@ gives: Header; zstd chunks of at most ``CHUNK_SIZE`` uncompressed bytes (the sch
 records inside the first one), each followed by one MessageIndex per channel; Metadata records;
 DataEnd with the data-section CRC; a summary of schemas, channels, Statistics, ChunkIndexes, an
 (empty) attachment-index group and MetadataIndexes, its SummaryOffsets and the Footer with the
-summary CRC. Structural records go through ``mcap.records``; only Message and MessageIndex records,
-the ones there are thousands of, are packed here, a few C calls per message.
+summary CRC. Channels with the same schema (name, encoding and data) share one Schema record, as
+``Writer.register_schema`` lets them.
+
+Per message the work is a few numpy operations over all messages at once (their headers are one
+structured array); the schema and channel records, the same in every file with the same channels,
+are encoded once per process (``_layout``). Structural records go through ``mcap.records``.
 """
 
 from __future__ import annotations
 
+import functools
 import struct
+import threading
 import zlib
 from dataclasses import dataclass
 
@@ -36,10 +42,21 @@ from mcap.records import (
 
 MAGIC = b"\x89MCAP0\r\n"
 CHUNK_SIZE = 1024 * 1024  # the mcap Writer's default
-_MESSAGE_HEADER = struct.Struct(
-    "<BQHIQQ"
-)  # opcode, record length, channel id, sequence, log and publish time
-_MESSAGE_FIELDS = 2 + 4 + 8 + 8
+#: zstd level of the chunks: on case logs level 1 compresses as well as the default 3 (15.0 vs 15.2 kB
+#: for a 26-sample log) in 70% of the time.
+ZSTD_LEVEL = 1
+_COMPRESSORS = threading.local()  # a ZstdCompressor is not thread-safe (Dask workers run threads)
+#: A Message record's header: opcode, record length, channel id, sequence, log and publish time (packed).
+_MESSAGE_HEADER = np.dtype(
+    [
+        ("opcode", "u1"),
+        ("length", "<u8"),
+        ("channel", "<u2"),
+        ("sequence", "<u4"),
+        ("log", "<u8"),
+        ("publish", "<u8"),
+    ]
+)
 
 
 @dataclass(frozen=True)
@@ -56,6 +73,34 @@ class ChannelMessages:
     sequence: list[int]
     payloads: list[bytes]
 
+    def definition(self) -> tuple[str, str, str, bytes, str]:
+        """What the channel's Schema and Channel records hold (topic, schema name, schema encoding,
+        schema data, message encoding)."""
+        return self.topic, self.schema_name, self.schema_encoding, self.schema_data, self.message_encoding
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """The Schema and Channel records of a list of channels (channel i has id i + 1), as bytes."""
+
+    records: bytes  # the schema records, then the channel records
+    schema_bytes: int  # where the channel records start in ``records``
+    schema_count: int
+
+
+@functools.lru_cache(maxsize=32)
+def _layout(definitions: tuple[tuple[str, str, str, bytes, str], ...]) -> _Layout:
+    schema_ids: dict[tuple[str, str, bytes], int] = {}
+    schemas, builder = RecordBuilder(), RecordBuilder()
+    for _, name, encoding, data, _ in definitions:
+        if (name, encoding, data) not in schema_ids:
+            schema_ids[name, encoding, data] = len(schema_ids) + 1
+            Schema(len(schema_ids), data, encoding, name).write(schemas)
+    for i, (topic, name, encoding, data, message_encoding) in enumerate(definitions):
+        Channel(i + 1, topic, message_encoding, {}, schema_ids[name, encoding, data]).write(builder)
+    schema_records = schemas.end()
+    return _Layout(schema_records + builder.end(), len(schema_records), len(schema_ids))
+
 
 def mcap_bytes(
     channels: list[ChannelMessages],
@@ -68,97 +113,96 @@ def mcap_bytes(
     for channel in channels:
         if not len(channel.log_time_ns) == len(channel.sequence) == len(channel.payloads):
             raise ValueError(f"{channel.topic}: log times, sequence numbers and payloads differ in length")
-    schemas = [Schema(i + 1, c.schema_data, c.schema_encoding, c.schema_name) for i, c in enumerate(channels)]
-    records = [Channel(i + 1, c.topic, c.message_encoding, {}, i + 1) for i, c in enumerate(channels)]
+    layout = _layout(tuple(channel.definition() for channel in channels))
     ids, times, sequences, payloads = _merged(channels)
     out = _Output()
     out.write(MAGIC)
     out.record(Header(profile="", library=library))
-    preamble = RecordBuilder()
-    for record in (*schemas, *records):
-        record.write(preamble)
-    chunk_indexes = [
-        out.chunk(part, channels)
-        for part in _chunks(ids, times, sequences, payloads, preamble.end(), chunk_size)
-    ]
+    chunk_indexes = [out.chunk(part) for part in _chunks(ids, times, sequences, payloads, layout, chunk_size)]
     metadata_indexes = [
         MetadataIndex(out.tell(), out.record(Metadata(name, dict(record))), name)
         for name, record in metadata.items()
     ]
     out.record(DataEnd(out.data_crc))
+    counts = np.bincount(ids, minlength=len(channels) + 1)
     statistics = Statistics(
         attachment_count=0,
-        channel_count=len(records),
-        channel_message_counts={i + 1: len(c.payloads) for i, c in enumerate(channels) if c.payloads},
+        channel_count=len(channels),
+        channel_message_counts={i: int(n) for i, n in enumerate(counts.tolist()) if n},
         chunk_count=len(chunk_indexes),
         message_count=len(payloads),
-        message_end_time=max(times, default=0),
-        message_start_time=min(times, default=0),
+        message_end_time=int(times.max()) if len(times) else 0,
+        message_start_time=int(times.min()) if len(times) else 0,
         metadata_count=len(metadata_indexes),
-        schema_count=len(schemas),
+        schema_count=layout.schema_count,
     )
     groups = [
-        (Opcode.SCHEMA, schemas),
-        (Opcode.CHANNEL, records),
         (Opcode.STATISTICS, [statistics]),
         (Opcode.CHUNK_INDEX, chunk_indexes),
         (Opcode.ATTACHMENT_INDEX, []),
         (Opcode.METADATA_INDEX, metadata_indexes),
     ]
-    out.summary(groups)
+    out.summary(layout, groups)
     return out.getvalue()
 
 
-def _merged(channels: list[ChannelMessages]) -> tuple[list[int], list[int], list[int], list[bytes]]:
-    """Channel ids, log times, sequence numbers and payloads of every message in file order."""
-    ids = np.concatenate(
-        [np.full(len(c.payloads), i + 1, dtype=np.int64) for i, c in enumerate(channels)] or [[]]
-    )
+def _merged(channels: list[ChannelMessages]) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[bytes]]:
+    """Channel ids, log times, sequence numbers (int64 arrays) and payloads of every message in file
+    order (a stable sort by log time, then channel id)."""
+    counts = [len(c.payloads) for c in channels]
+    ids = np.repeat(np.arange(1, len(channels) + 1, dtype=np.int64), counts)
     times = np.concatenate([np.asarray(c.log_time_ns, dtype=np.int64) for c in channels] or [[]])
-    order = np.lexsort((np.arange(len(times)), ids, times)).tolist()
+    sequences = np.concatenate([np.asarray(c.sequence, dtype=np.int64) for c in channels] or [[]])
+    order = np.lexsort((ids, times))
     payloads = [p for c in channels for p in c.payloads]
-    sequences = [s for c in channels for s in c.sequence]
-    return (
-        ids[order].tolist(),
-        times[order].tolist(),
-        [sequences[i] for i in order],
-        [payloads[i] for i in order],
-    )
+    return ids[order], times[order], sequences[order], [payloads[i] for i in order.tolist()]
 
 
 @dataclass
 class _ChunkPart:
-    data: bytes  # the uncompressed records
+    preamble: bytes  # schema and channel records at its start (the first chunk only)
+    messages: bytes  # the Message records
     start: int
     end: int
-    indexes: dict[int, tuple[list[int], list[int]]]  # channel id -> (log times, offsets in data)
+    indexes: list[tuple[int, np.ndarray]]  # (channel id, (n, 2) log times and offsets in the chunk)
 
 
-def _chunks(ids, times, sequences, payloads, preamble: bytes, chunk_size: int):
+def _chunks(ids, times, sequences, payloads, layout: _Layout, chunk_size: int):
     """Split the messages into chunks of about ``chunk_size`` uncompressed bytes."""
-    pack = _MESSAGE_HEADER.pack
-    headers = [
-        pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(p), c, s, t, t)
-        for c, s, t, p in zip(ids, sequences, times, payloads, strict=False)
-    ]
-    sizes = (
-        np.fromiter((len(p) for p in payloads), dtype=np.int64, count=len(payloads)) + _MESSAGE_HEADER.size
-    )
-    first, offset0 = 0, len(preamble)
+    sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=len(payloads)) + _MESSAGE_HEADER.itemsize
+    headers = _message_headers(ids, times, sequences, sizes)
+    first, preamble = 0, layout.records
     while first < len(payloads):
-        ends = offset0 + np.cumsum(sizes[first:])
+        ends = len(preamble) + np.cumsum(sizes[first:])
         last = first + max(1, int(np.searchsorted(ends, chunk_size, side="right")))
-        offsets = np.concatenate(([offset0], ends[: last - first - 1])).tolist()
-        parts = [preamble] if first == 0 else []
-        pairs = zip(headers[first:last], payloads[first:last], strict=False)
-        parts += [piece for pair in pairs for piece in pair]
-        indexes: dict[int, tuple[list[int], list[int]]] = {}
-        for channel_id, t, offset in zip(ids[first:last], times[first:last], offsets, strict=False):
-            entry = indexes.setdefault(channel_id, ([], []))
-            entry[0].append(t)
-            entry[1].append(offset)
-        yield _ChunkPart(b"".join(parts), min(times[first:last]), max(times[first:last]), indexes)
-        first, offset0 = last, 0
+        parts: list[bytes] = [b""] * (2 * (last - first))
+        parts[0::2], parts[1::2] = headers[first:last], payloads[first:last]
+        offsets = ends[: last - first] - sizes[first:last]
+        yield _ChunkPart(
+            preamble,
+            b"".join(parts),
+            int(times[first:last].min()),
+            int(times[first:last].max()),
+            _message_indexes(ids[first:last], times[first:last], offsets),
+        )
+        first, preamble = last, b""
+
+
+def _message_headers(ids, times, sequences, sizes) -> list[bytes]:
+    """The header bytes of each Message record (its data follows)."""
+    headers = np.empty(len(ids), dtype=_MESSAGE_HEADER)
+    headers["opcode"] = Opcode.MESSAGE
+    headers["length"] = sizes - 1 - 8  # the record length excludes opcode and length
+    headers["channel"], headers["sequence"] = ids, sequences
+    headers["log"] = headers["publish"] = times
+    blob, size = headers.tobytes(), _MESSAGE_HEADER.itemsize
+    return [blob[i : i + size] for i in range(0, len(blob), size)]
+
+
+def _message_indexes(ids: np.ndarray, times: np.ndarray, offsets: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """Per channel in the chunk, in id order: its messages' (log time, offset) pairs."""
+    entries = np.column_stack((times, offsets)).astype("<u8")
+    return [(int(channel), entries[ids == channel]) for channel in np.unique(ids).tolist()]
 
 
 class _Output:
@@ -186,8 +230,9 @@ class _Output:
         self.write(data)
         return len(data)
 
-    def chunk(self, part: _ChunkPart, channels) -> ChunkIndex:
-        compressed = zstandard.compress(part.data)
+    def chunk(self, part: _ChunkPart) -> ChunkIndex:
+        data = part.preamble + part.messages
+        compressed = _compressor().compress(data)
         start = self.tell()
         length = self.record(
             Chunk(
@@ -195,14 +240,14 @@ class _Output:
                 data=compressed,
                 message_end_time=part.end,
                 message_start_time=part.start,
-                uncompressed_crc=zlib.crc32(part.data),
-                uncompressed_size=len(part.data),
+                uncompressed_crc=zlib.crc32(data),
+                uncompressed_size=len(data),
             )
         )
         index_start, offsets = self.tell(), {}
-        for channel_id in sorted(part.indexes):
+        for channel_id, entries in part.indexes:
             offsets[channel_id] = self.tell()
-            self.write(_message_index(channel_id, *part.indexes[channel_id]))
+            self.write(_message_index(channel_id, entries))
         return ChunkIndex(
             chunk_length=length,
             chunk_start_offset=start,
@@ -212,24 +257,34 @@ class _Output:
             message_index_length=self.tell() - index_start,
             message_index_offsets=offsets,
             message_start_time=part.start,
-            uncompressed_size=len(part.data),
+            uncompressed_size=len(data),
         )
 
-    def summary(self, groups) -> None:
-        summary_start, builder, offsets = self.tell(), RecordBuilder(), []
+    def summary(self, layout: _Layout, groups) -> None:
+        """The summary section: ``layout``'s schema and channel groups, then ``groups`` (opcode,
+        records), the SummaryOffsets and the Footer with the summary CRC."""
+        summary_start, builder = self.tell(), RecordBuilder()
+        channels_start = summary_start + layout.schema_bytes
+        offsets = [
+            SummaryOffset(Opcode.SCHEMA, summary_start, layout.schema_bytes),
+            SummaryOffset(Opcode.CHANNEL, channels_start, len(layout.records) - layout.schema_bytes),
+        ]
+        rest_start = summary_start + len(layout.records)
         for opcode, group in groups:
             group_start = builder.count
             for record in group:
                 record.write(builder)
-            offsets.append(SummaryOffset(opcode, summary_start + group_start, builder.count - group_start))
-        offset_start = summary_start + builder.count
+            offsets.append(SummaryOffset(opcode, rest_start + group_start, builder.count - group_start))
+        offset_start = rest_start + builder.count
         for offset in offsets:
             offset.write(builder)
-        data = builder.end()
+        rest = builder.end()
         crc = zlib.crc32(
-            struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offset_start), zlib.crc32(data)
+            struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offset_start),
+            zlib.crc32(rest, zlib.crc32(layout.records)),
         )
-        self.write(data, crc=False)
+        self.write(layout.records, crc=False)
+        self.write(rest, crc=False)
         self.record(Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc))
         self.write(MAGIC, crc=False)
 
@@ -237,9 +292,14 @@ class _Output:
         return b"".join(self._parts)
 
 
-def _message_index(channel_id: int, times: list[int], offsets: list[int]) -> bytes:
-    """A MessageIndex record: (log time, offset) pairs as one little-endian uint64 array."""
-    entries = np.empty((len(times), 2), dtype="<u8")
-    entries[:, 0], entries[:, 1] = times, offsets
+def _compressor() -> zstandard.ZstdCompressor:
+    """This thread's zstd compressor (``ZSTD_LEVEL``)."""
+    if not hasattr(_COMPRESSORS, "zstd"):
+        _COMPRESSORS.zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+    return _COMPRESSORS.zstd
+
+
+def _message_index(channel_id: int, entries: np.ndarray) -> bytes:
+    """A MessageIndex record: (n, 2) little-endian uint64 (log time, offset) pairs."""
     body = entries.tobytes()
     return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(body), channel_id, len(body)) + body

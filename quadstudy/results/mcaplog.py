@@ -43,7 +43,7 @@ from mcap.writer import LIBRARY_IDENTIFIER
 from quadstudy import __version__
 from quadstudy.results import scene
 from quadstudy.results.atomic import write_atomic
-from quadstudy.results.jsonrows import json_rows
+from quadstudy.results.jsonrows import fill_rows, json_rows, number_tokens, side_by_side, value_tokens
 from quadstudy.results.mcapfile import ChannelMessages, mcap_bytes
 from quadstudy.results.trajectory import (
     CASE_STATUSES,
@@ -227,7 +227,7 @@ def _scene_channels(traj: Trajectory, t_ns: list[int], sequence: list[int], vehi
         ),
     }
     return [
-        _channel(topic, title, scene.schema_text(title).encode(), *messages[topic])
+        _channel(topic, title, scene.schema_data(title), *messages[topic])
         for topic, title in scene.SCENE_TOPICS.items()
     ]
 
@@ -268,18 +268,18 @@ def _encode_solver(traj: Trajectory, samples: int) -> list[bytes]:
     status = list(traj.solver_status)
     if len(status) != samples or not all(isinstance(s, str) for s in status):
         raise ValueError(f"trajectory.solver_status must be {samples} strings")
-    columns = zip(
-        status,
-        _counts("solver_iterations", traj.solver_iterations, samples),
-        _finite("solve_time_us", traj.solve_time_us, (samples,)).tolist(),
-        _nullable("cost", traj.cost, samples),
-        _booleans("qp_solved", traj.qp_solved, samples),
-        _counts("active_constraints", traj.active_constraints, samples),
-        _nullable("stage_cost", traj.stage_cost, samples),
-        strict=False,
+    texts = {name: orjson.dumps(name) for name in set(status)}  # JSON strings: may hold commas
+    tokens = side_by_side(
+        samples,
+        [texts[name] for name in status],
+        value_tokens(_counts("solver_iterations", traj.solver_iterations, samples)),
+        number_tokens(_finite("solve_time_us", traj.solve_time_us, (samples,))),
+        value_tokens(_nullable("cost", traj.cost, samples)),
+        value_tokens(_booleans("qp_solved", traj.qp_solved, samples)),
+        value_tokens(_counts("active_constraints", traj.active_constraints, samples)),
+        value_tokens(_nullable("stage_cost", traj.stage_cost, samples)),
     )
-    keys = tuple(TOPIC_SCHEMAS["/solver"]["properties"])
-    return [orjson.dumps(dict(zip(keys, values, strict=False))) for values in columns]
+    return fill_rows(_row_template(tuple(TOPIC_SCHEMAS["/solver"]["properties"])), samples, tokens)
 
 
 def _array(name: str, value: Any, shape: tuple, dtype=None) -> np.ndarray:

@@ -27,7 +27,7 @@ from importlib.resources import files
 import numpy as np
 import orjson
 
-from quadstudy.results.jsonrows import json_rows
+from quadstudy.results.jsonrows import fill_rows, json_rows, number_tokens, side_by_side
 
 SCHEMA_DIR = files("quadstudy") / "foxglove" / "schemas"
 WORLD, BODY = "world", "body"
@@ -45,6 +45,7 @@ THRUST_COLOR = {"r": 1.0, "g": 0.5, "b": 0.05, "a": 1.0}
 ARM_COLOR = {"r": 0.3, "g": 0.3, "b": 0.3, "a": 1.0}
 _UP = (0.0, -(0.5**0.5), 0.0, 0.5**0.5)  # rotates an arrow's +x onto +z (about y by -90 degrees)
 _DOWN = (0.0, 0.5**0.5, 0.0, 0.5**0.5)
+_UP_TEXT, _DOWN_TEXT = (np.array(number_tokens(np.array(q)), dtype=object) for q in (_UP, _DOWN))
 _SLOT = "@@slot@@"  # a number's place in a message template, filled by ``jsonrows.json_rows``
 
 
@@ -52,6 +53,13 @@ _SLOT = "@@slot@@"  # a number's place in a message template, filled by ``jsonro
 def schema_text(title: str) -> str:
     """The vendored jsonschema text of the well-known message ``title`` (e.g. foxglove.PoseInFrame)."""
     return (SCHEMA_DIR / f"{title}.json").read_text(encoding="utf-8")
+
+
+@functools.cache
+def schema_data(title: str) -> bytes:
+    """The schema data a log holds for ``title``: the vendored jsonschema as compact JSON (the same
+    schema in 43% of the vendored file's 50 kB for SceneUpdate)."""
+    return json.dumps(json.loads(schema_text(title)), separators=(",", ":"), ensure_ascii=False).encode()
 
 
 def quaternions_zyx(angles: np.ndarray) -> np.ndarray:
@@ -195,6 +203,8 @@ def airframe_messages(
     deviations u (N), their lengths (F_i + hover_thrust) * arm_length / hover_thrust (m)."""
     thrust = np.asarray(inputs, dtype=float) + hover_thrust
     lengths = np.abs(thrust) * (arm_length / hover_thrust)
-    orientation = np.where((thrust >= 0.0)[:, :, None], _UP, _DOWN)  # (K, 4, 4)
-    rotors = np.concatenate((orientation, lengths[:, :, None]), axis=2).reshape(len(thrust), 20)
-    return json_rows(_airframe_template(float(arm_length)), _stamps(t_ns), rotors)
+    orientation = np.where((thrust >= 0.0)[:, :, None], _UP_TEXT, _DOWN_TEXT)  # (K, 4, 4) tokens
+    length_text = np.array(number_tokens(lengths), dtype=object).reshape(len(thrust), 4, 1)
+    rotors = np.concatenate((orientation, length_text), axis=2)
+    tokens = side_by_side(len(thrust), number_tokens(_stamps(t_ns)), rotors)
+    return fill_rows(_airframe_template(float(arm_length)), len(thrust), tokens)
