@@ -9,6 +9,7 @@ once the error has been within the limit: a reference that starts farther away i
 
 from __future__ import annotations
 
+import math
 import time as clock
 
 import numpy as np
@@ -63,8 +64,9 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     measured = None if noise is None else np.zeros((samples, N_STATES))
     reached, status, message = samples, "ok", ""
     reference_positions = case.reference.outputs(times)[:, :3]
-    within = not _lost(x0[:3], reference_positions[0], case.position_limit)  # lost only after being within
-    bad = _divergence(x0, case.divergence_limit)
+    position_limit, divergence_limit = case.position_limit, case.divergence_limit
+    within = not _lost(x0[:3], reference_positions[0], position_limit)  # lost only after being within
+    bad = _divergence(x0, divergence_limit)
     if bad:  # the start is already past the limit: nothing to simulate
         reached, status, message = 0, "diverged", f"diverged at t = 0 s: the initial state has {bad}"
     for k in range(samples if not bad else 0):
@@ -85,12 +87,12 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
         augmented = plant.advance(
             augmented, action.u, NO_RATE if action.rate is None else action.rate, forces[k]
         )
-        bad = _divergence(augmented[:N_STATES], case.divergence_limit)
+        bad = _divergence(augmented[:N_STATES], divergence_limit)
         if bad:
             reached, status = k + 1, "diverged"
             message = f"diverged at t = {_seconds(times[k + 1])} s: {bad}"
             break
-        error = _lost(augmented[:3], reference_positions[k + 1], case.position_limit)
+        error = _lost(augmented[:3], reference_positions[k + 1], position_limit)
         if error and within:
             reached, status = k + 1, "lost"
             message = f"lost at t = {_seconds(times[k + 1])} s: {error}"
@@ -122,7 +124,11 @@ def _seconds(t: float) -> str:
 
 
 def _divergence(x: np.ndarray, limit: float) -> str:
-    """Why x counts as diverged, or '' if it does not."""
+    """Why x counts as diverged, or '' if it does not (one reduction for a state within bounds: a
+    NaN or infinite peak fails the comparison)."""
+    peak = float(np.abs(x).max())
+    if peak <= limit and peak != math.inf:
+        return ""
     if not np.all(np.isfinite(x)):
         return "non-finite state"
     worst = int(np.argmax(np.abs(x)))
@@ -133,8 +139,11 @@ def _divergence(x: np.ndarray, limit: float) -> str:
 
 def _lost(position: np.ndarray, reference: np.ndarray, limit: float | None) -> str:
     """Why a position (3,) m counts as lost from its reference (3,), or '' if it does not."""
-    error = float(np.linalg.norm(position - reference))
-    if limit is None or error <= limit:
+    if limit is None:
+        return ""
+    offset = position - reference
+    error = math.sqrt(offset.dot(offset))  # np.linalg.norm's expression for a vector, without its checks
+    if error <= limit:
         return ""
     return f"position error {error:.3g} m > tracking_limit {limit:g} m"
 

@@ -27,6 +27,7 @@ from quadstudy.vehicle.model import (
 from quadstudy.vehicle.plant_specs import PlantSpec, RotorpyPlantSpec
 
 RATE_INDEX = np.array([9, 10, 11])
+_VELOCITY = slice(int(VELOCITY_INDEX[0]), int(VELOCITY_INDEX[-1]) + 1)  # VELOCITY_INDEX as a slice: a view
 RTOL, ATOL = 1e-10, 1e-12  # solve_ivp tolerances of the integrated plants
 
 
@@ -109,7 +110,7 @@ class LinearPlant:
         """Apply rotor impulses (4,) N s through B and a world-frame impulse (3,) N s, in place."""
         if rotor_impulse is not None:
             x += self.model.b @ rotor_impulse
-        x[VELOCITY_INDEX] += world_impulse / self.model.params.mass
+        x[_VELOCITY] += world_impulse / self.model.params.mass
 
 
 class NonlinearPlant:
