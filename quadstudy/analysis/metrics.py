@@ -23,6 +23,16 @@ def rmse(signal: np.ndarray, reference: np.ndarray) -> float:
     return float(np.sqrt(np.mean(error**2))) if error.size else float("nan")
 
 
+def _column_rmse(signal: np.ndarray, reference: np.ndarray) -> list[float]:
+    """``rmse`` of each column of (K, n) arrays, in one reduction per step: the columns are made rows,
+    each reduced alone (numpy's summation of a row is its summation of the same 1-D column, so each
+    value is ``rmse``'s to the bit)."""
+    error = (np.asarray(signal, dtype=float) - np.asarray(reference, dtype=float)).T.copy()
+    if error.shape[1] == 0:
+        return [float("nan")] * error.shape[0]
+    return np.sqrt(np.mean(error**2, axis=1)).tolist()
+
+
 def tracking_rmse(outputs: np.ndarray, reference: np.ndarray) -> dict[str, float]:
     """Per-output RMSE of a tracking case and its norm (paper Tables 3-4, SPEC section 5).
 
@@ -32,7 +42,9 @@ def tracking_rmse(outputs: np.ndarray, reference: np.ndarray) -> dict[str, float
     - ``rmse_x``, ``rmse_y``, ``rmse_z`` (m), ``rmse_psi`` (rad): ``rmse`` of each column.
     - ``rmse_norm`` (m): sqrt(rmse_x^2 + rmse_y^2 + rmse_z^2), Table 4's "Norm" (psi excluded).
     """
-    result = {f"rmse_{name}": rmse(outputs[:, i], reference[:, i]) for i, name in enumerate(OUTPUT_NAMES)}
+    result = dict(
+        zip((f"rmse_{name}" for name in OUTPUT_NAMES), _column_rmse(outputs, reference), strict=True)
+    )
     result["rmse_norm"] = float(np.linalg.norm([result[f"rmse_{name}"] for name in "xyz"]))
     return result
 
@@ -202,5 +214,17 @@ def solve_time_percentiles(solve_time_us: np.ndarray) -> dict[str, float]:
     times = times[np.isfinite(times)]
     if times.size == 0:
         return {"solve_time_p50_us": float("nan"), "solve_time_p99_us": float("nan")}
-    p50, p99 = np.percentile(times, [50, 99])
-    return {"solve_time_p50_us": float(p50), "solve_time_p99_us": float(p99)}
+    p50, p99 = _percentiles(np.sort(times), (0.5, 0.99))
+    return {"solve_time_p50_us": p50, "solve_time_p99_us": p99}
+
+
+def _percentiles(ordered: np.ndarray, quantiles: tuple[float, ...]) -> list[float]:
+    """Quantiles of sorted (n,) data by linear interpolation between order statistics (numpy's default
+    method; ``np.percentile`` costs 50 us of checks on a case's few values)."""
+    values = []
+    for q in quantiles:
+        position = q * (len(ordered) - 1)
+        below = int(position)
+        above = min(below + 1, len(ordered) - 1)
+        values.append(float(ordered[below] + (position - below) * (ordered[above] - ordered[below])))
+    return values

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from typing import Literal
@@ -112,6 +113,27 @@ class CaseSettings(BaseModel):
         return None if limit == "never" else limit
 
 
+def reference_shortfall(
+    reference: Reference,
+    vehicle: QuadParams,
+    input_bound: float | None,
+    angles: tuple[float, float, float] | None,
+    duration: float,
+    sample_time: float,
+) -> Shortfall | None:
+    """``CaseSettings.reference_shortfall`` from its inputs."""
+    time = fine_grid(duration, sample_time)
+    need = demand(
+        time, reference.accelerations(time), reference.outputs(time)[:, 3], vehicle.mass, vehicle.gravity
+    )
+    return shortfall(need, vehicle.mass, vehicle.gravity, input_bound, angles)
+
+
+#: ``reference_shortfall`` once per process for each combination of its (frozen, hashable) inputs: the
+#: cases of a sweep share a few references and vehicles.
+_shared_shortfall = functools.lru_cache(maxsize=256)(reference_shortfall)
+
+
 class CaseSpec(CaseSettings):
     """A case of a study: its settings plus where it came from (id, study, profile, axis labels)."""
 
@@ -154,13 +176,12 @@ class CaseSpec(CaseSettings):
         """Where the reference asks for more than the vehicle has (``vehicle/flatness.py``): the
         plant's vehicle, ``input_bound`` and the MPC's angle bounds (none for another controller);
         None when it never does."""
-        vehicle, reference = self.vehicle, self.reference
         angles = self.controller.angle_bounds if self.controller.kind == "mpc" else None
-        time = fine_grid(self.duration, self.sample_time)
-        need = demand(
-            time, reference.accelerations(time), reference.outputs(time)[:, 3], vehicle.mass, vehicle.gravity
-        )
-        return shortfall(need, vehicle.mass, vehicle.gravity, self.input_bound, angles)
+        inputs = (self.reference, self.vehicle, self.input_bound, angles, self.duration, self.sample_time)
+        try:
+            return _shared_shortfall(*inputs)
+        except TypeError:  # a reference with a list of points is not hashable: computed for this case
+            return reference_shortfall(*inputs)
 
     def definition(self) -> dict:
         """The resolved case as JSON data (what its MCAP log records)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -130,6 +131,8 @@ class ParameterOverrides(BaseModel):
             changes["principal_inertias"] = None
         return replace(base, **changes)
 
+    @functools.lru_cache(maxsize=64)  # noqa: B019 - frozen and hashable: a few per study, kept on purpose
     def parameters(self) -> QuadParams:
-        """The vehicle these overrides give on Table 1 (on ``vehicle`` when named)."""
+        """The vehicle these overrides give on Table 1 (on ``vehicle`` when named); frozen, so one
+        value is shared by the cases with equal overrides."""
         return self.apply(QuadParams())
