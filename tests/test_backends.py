@@ -357,3 +357,43 @@ def test_backends_agree_step_by_step_where_the_closed_loop_is_unstable(backend, 
             and np.all((rows - upper) / scale <= 1e-9)
             and np.all((lower - rows) / scale <= 1e-9)
         )
+
+
+def _shift(horizon: int, width: int):
+    from quadstudy.controllers.mpc.condensing import _shift
+
+    return _shift(horizon, [width])
+
+
+def test_a_warm_start_reads_as_the_plan_shifted_and_shifts_only_what_is_read():
+    from quadstudy.backends.base import _UNSET, WarmStart
+
+    primal, dual = _shift(3, 2), _shift(3, 1)
+    z, duals = np.arange(1.0, 7.0), np.array([0.5, -1.0, 2.0])
+    warm = WarmStart(primal, dual).reset(z, duals, 2)
+    assert warm[1].tolist() == [2.0, 0.0, 0.0] and warm._variables is _UNSET  # z not yet shifted
+    shifted_z, shifted_duals = warm
+    assert shifted_z.tolist() == [5.0, 6.0, 0.0, 0.0, 0.0, 0.0] and shifted_duals is warm[1]
+    assert tuple(warm.reset(z, None, 0))[1] is None and warm[0] is z
+
+
+@pytest.mark.parametrize("box", [False, True])
+def test_daqp_starts_from_the_shifted_plan_s_active_rows(box):
+    """DAQP's senses from a ``WarmStart`` shifted k stages: those of the multipliers shifted k times
+    (> 0: active at the upper bound, < 0: at the lower one; the box rows free), for k = 0..3."""
+    from quadstudy.backends.base import WarmStart
+
+    n, m = 6, 6
+    structure = QPStructure(np.eye(n), np.random.default_rng(0).normal(size=(m, n)), box)
+    backend = make_backend("daqp", structure)
+    shift = _shift(3, 2)
+    duals = np.array([0.0, -2.0, 1.0, 0.0, -0.5, 3.0])
+    for shifts in range(4):
+        shifted = duals
+        for _ in range(shifts):
+            shifted = shift(shifted)
+        expected = np.where(shifted > 0, 1, np.where(shifted < 0, 3, 0))
+        senses = backend._warm_sense(WarmStart(None, shift).reset(None, duals, shifts))
+        assert senses.tolist() == [0] * (n if box else 0) + expected.tolist()
+    assert backend._warm_sense((None, duals))[-m:].tolist() == [0, 3, 1, 0, 3, 1]
+    assert not backend._warm_sense(None).any()

@@ -218,7 +218,7 @@ def test_warm_start_is_the_plan_shifted(make_case):
     solve = controller.backend.solve
 
     def spy(*args, warm_start=None):
-        seen.append(warm_start)
+        seen.append(None if warm_start is None else tuple(warm_start))  # the object is reused
         return solve(*args, warm_start=warm_start)
 
     controller.backend.solve = spy

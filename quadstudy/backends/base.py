@@ -9,7 +9,8 @@ A backend solves the parametric QP of one MPC case many times:
 ``H`` and ``C`` are fixed for the whole case and handed over once (the constructor); each step only
 the vectors ``g, l, u, lb, ub`` change (``solve``). Backends never rebuild what only changes its
 vectors. ``solve`` may get a warm start (a primal guess and, when known, row multipliers: the
-previous plan shifted by the controller); a backend that cannot use one ignores it.
+previous plan shifted by the controller): the pair (z, multipliers), as a tuple or as a
+``WarmStart``, which shifts each on first access; a backend that cannot use one ignores it.
 """
 
 from __future__ import annotations
@@ -67,6 +68,63 @@ class QPResult:
     duals: np.ndarray | None = None
 
 
+class WarmStart:
+    """A warm start computed on demand: a plan made ``shifts`` steps ago, its variables z (n,) and
+    row multipliers (m,) (or None) moved on by one stage per step. ``shift_primal``, ``shift_dual``:
+    one-stage shifts (callables returning a new array; ``source`` (len,) says where each entry comes
+    from, ``new`` which entries are new, 0). It reads as the pair (z, multipliers): ``warm[0]``,
+    ``warm[1]``, unpacking; each is shifted on first access, so a backend pays only for what it reads.
+    ``plan_multipliers`` and ``shifts`` let a backend keep its own form of a plan (DAQP's senses).
+    The controller reuses one object per case (``reset`` each step): valid during one solve only."""
+
+    __slots__ = (
+        "_multipliers",
+        "_variables",
+        "plan_multipliers",
+        "plan_variables",
+        "shift_dual",
+        "shift_primal",
+        "shifts",
+    )
+
+    def __init__(self, shift_primal, shift_dual) -> None:
+        self.shift_primal, self.shift_dual = shift_primal, shift_dual
+        self.reset(None, None, 0)
+
+    def reset(self, variables: np.ndarray | None, multipliers: np.ndarray | None, shifts: int) -> WarmStart:
+        """This warm start, now for the plan (variables, multipliers) made ``shifts`` steps ago."""
+        self.plan_variables, self.plan_multipliers, self.shifts = variables, multipliers, shifts
+        self._variables = self._multipliers = _UNSET
+        return self
+
+    def __len__(self) -> int:
+        return 2
+
+    def __getitem__(self, index: int) -> np.ndarray | None:
+        if index == 0:
+            if self._variables is _UNSET:
+                self._variables = _shifted(self.unshifted_variables(), self.shift_primal, self.shifts)
+            return self._variables
+        if index == 1:
+            if self._multipliers is _UNSET:
+                self._multipliers = _shifted(self.plan_multipliers, self.shift_dual, self.shifts)
+            return self._multipliers
+        raise IndexError(index)
+
+    def unshifted_variables(self) -> np.ndarray:
+        """The plan's own z (n,) (a subclass may compute it only when asked)."""
+        return self.plan_variables
+
+
+_UNSET = object()
+
+
+def _shifted(values: np.ndarray | None, shift, times: int) -> np.ndarray | None:
+    for _ in range(times if values is not None else 0):
+        values = shift(values)
+    return values
+
+
 class Backend(ABC):
     """A QP solver bound to one case's ``QPStructure``. Subclasses set ``name``."""
 
@@ -84,10 +142,16 @@ class Backend(ABC):
         upper: np.ndarray,
         lb: np.ndarray | None,
         ub: np.ndarray | None,
-        warm_start: tuple[np.ndarray, np.ndarray | None] | None = None,
+        warm_start: tuple[np.ndarray, np.ndarray | None] | WarmStart | None = None,
     ) -> QPResult:
         """Solve with new vectors (shapes (n,), (m,), (m,), (n,), (n,)); lb/ub are None without box.
-        warm_start: (z (n,), row multipliers (m,) or None) to start from, or None."""
+        warm_start: (z (n,), row multipliers (m,) or None) to start from (a tuple or a ``WarmStart``),
+        or None."""
+
+    @property
+    def reads_warm_start(self) -> bool:
+        """Whether ``solve`` reads its ``warm_start`` (False: the caller may pass None, for free)."""
+        return True
 
     def effective_settings(self) -> dict:
         """The settings actually in force (defaults merged with overrides), for the logs."""

@@ -21,6 +21,7 @@ from quadstudy.backends.base import (
     BackendError,
     QPResult,
     QPStructure,
+    WarmStart,
 )
 
 #: DAQP exit flags (https://darnstrom.github.io/daqp/parameters) -> shared statuses.
@@ -41,6 +42,8 @@ DEFAULT_SETTINGS = {"primal_tol": 1e-10, "iter_limit": 1000}
 OWN_SETTINGS = {"warm_start": "shifted"}
 WARM_START_MODES = ("shifted", "previous")
 _ACTIVE, _LOWER = 1, 2  # DAQP's constraint sense bits
+#: sign(multiplier) & _SENSE_BITS is DAQP's sense of a row: 1 -> _ACTIVE, -1 -> _ACTIVE | _LOWER, 0 -> free.
+_SENSE_BITS = _ACTIVE | _LOWER
 
 
 class DaqpBackend(Backend):
@@ -56,8 +59,10 @@ class DaqpBackend(Backend):
         self._simple = n if structure.box else 0
         size = self._simple + m
         self._upper, self._lower = np.zeros(size), np.zeros(size)
-        self._sense, self._cold = np.zeros(size, dtype=np.int32), np.zeros(size, dtype=np.int32)
-        self._row_sense = self._sense[self._simple :]  # the general rows' part (the box rows start free)
+        self._cold = np.zeros(size, dtype=np.int32)
+        # The senses of the last warm start's plan, by row, and 0 at index m (where new rows point):
+        self._signs, self._signed_plan = np.zeros(m + 1, dtype=np.int32), None
+        self._shift, self._shift_maps = None, {}  # the warm starts' one-stage shift; shifts -> index
         self._model = daqp.Model()
         known = self._model.settings
         unknown = set(self.settings) - set(known)
@@ -70,7 +75,7 @@ class DaqpBackend(Backend):
             np.array(structure.constraints),
             self._upper.copy(),
             self._lower.copy(),
-            self._sense.copy(),
+            self._cold.copy(),
         )
 
     def solve(self, g, lower, upper, lb, ub, warm_start=None) -> QPResult:
@@ -80,12 +85,13 @@ class DaqpBackend(Backend):
             low[:simple], high[:simple], low[simple:], high[simple:] = lb, ub, lower, upper
         else:  # DAQP keeps a pointer to the arrays (until the next update), no copy
             low, high = lower, upper
+        model = self._model
         try:
             if self.warm_start == "shifted":
-                self._model.update(f=g, bupper=high, blower=low, sense=self._warm_sense(warm_start))
+                model.update(None, g, None, high, low, self._warm_sense(warm_start))
             else:
-                self._model.update(f=g, bupper=high, blower=low)
-            z, _, flag, info = self._model.solve()
+                model.update(None, g, None, high, low)
+            z, _, flag, info = model.solve()
         except (RuntimeError, ValueError):
             return QPResult(np.zeros(self.structure.n), SOLVER_ERROR, 0)
         status = STATUS_MAP.get(flag, SOLVER_ERROR)
@@ -94,14 +100,44 @@ class DaqpBackend(Backend):
 
     def _warm_sense(self, warm_start) -> np.ndarray:
         """DAQP's constraint senses for a warm start: the rows with a multiplier in the shifted plan
-        start active, at their upper bound (> 0) or lower one (< 0); all free without multipliers.
-        (DAQP copies the senses in ``update``: the array may be reused.)"""
-        if warm_start is None or warm_start[1] is None:
+        start active, at their upper bound (> 0) or lower one (< 0); all free without multipliers
+        (the box rows always start free). Per plan, the signs once; per step, one take through the
+        shift's index map (DAQP copies the senses in ``update``: the arrays may be reused)."""
+        if warm_start is None:
             return self._cold
-        duals, rows = warm_start[1], self._row_sense
-        np.not_equal(duals, 0.0, out=rows)  # _ACTIVE = 1
-        rows[duals < 0] = _ACTIVE | _LOWER
-        return self._sense
+        if isinstance(warm_start, WarmStart):
+            plan, shifts, shift = warm_start.plan_multipliers, warm_start.shifts, warm_start.shift_dual
+        else:
+            plan, shifts, shift = warm_start[1], 0, None
+        if plan is None:
+            return self._cold
+        if plan is not self._signed_plan:
+            signs = self._signs
+            np.sign(plan, out=signs[:-1], casting="unsafe")
+            np.bitwise_and(signs, _SENSE_BITS, out=signs)
+            self._signed_plan = plan
+        return self._signs.take(self._shift_map(shift, shifts))
+
+    def _shift_map(self, shift, shifts: int) -> np.ndarray:
+        """(simple + m,) where each sense comes from in ``_signs`` after ``shifts`` one-stage shifts
+        (``shift.source``/``shift.new``; None: no shift), index m (a 0) for the box and new rows."""
+        if shift is not self._shift:
+            self._shift, self._shift_maps = shift, {}
+        if shifts not in self._shift_maps:
+            m = self.structure.m
+            rows = np.arange(m)
+            if shifts:
+                step = shift.source.copy()
+                step[shift.new] = m
+                step = np.append(step, m)  # a new row stays new
+                for _ in range(shifts):
+                    rows = step[rows]
+            self._shift_maps[shifts] = np.concatenate([np.full(self._simple, m), rows])
+        return self._shift_maps[shifts]
+
+    @property
+    def reads_warm_start(self) -> bool:
+        return self.warm_start == "shifted"  # ``previous``: DAQP's own working set
 
     def effective_settings(self) -> dict:
         return {"solver": "DAQP", "warm_start": self.warm_start, **self._model.settings}

@@ -105,6 +105,7 @@ class SparseProxsuite:
     QP (``backends/polish.py``) makes the answer exact. Same statuses as the dense backend."""
 
     name = "proxsuite"
+    reads_warm_start = True  # as ``Backend.reads_warm_start``
 
     def __init__(self, data: SparseMPC, qp, gain: np.ndarray, settings: dict | None = None) -> None:
         import proxsuite

@@ -23,7 +23,7 @@ from scipy.linalg.blas import dgemv as _dgemv
 from scipy.linalg.blas import idamax as _idamax
 
 from quadstudy.backends import make_backend
-from quadstudy.backends.base import USABLE, QPResult
+from quadstudy.backends.base import USABLE, QPResult, WarmStart
 from quadstudy.controllers.base import ControlAction, Controller
 from quadstudy.controllers.mpc.condensing import CondensedQP, condense_problem
 from quadstudy.controllers.mpc.fallback import fallback_input
@@ -36,7 +36,9 @@ from quadstudy.controllers.statuses import SOFT, UNCONSTRAINED
 from quadstudy.vehicle.model import N_INPUTS, N_STATES
 
 #: (k, x, g, l, u, warm start) -> the backend's answer for step k (``MPCController._solver``).
-Solve = Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple | None], QPResult]
+Solve = Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, WarmStart | None], QPResult]
+#: (k, x) -> (Mu_0 x, g, l, u) of step k's QP at state x (``qp_vectors_function``).
+StepVectors = Callable[[int, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 
 
 class MPCController(Controller):
@@ -50,6 +52,7 @@ class MPCController(Controller):
         self.backend = None
         self.maps: StepMaps | None = None
         self.record: CaseRecord | None = None
+        self.step_vectors: StepVectors | None = None
 
     @property
     def solver_settings(self) -> dict:
@@ -61,7 +64,7 @@ class MPCController(Controller):
     @property
     def last_plan(self) -> Plan | None:
         """The last usable plan of the case (None before its first usable step)."""
-        return self.record.plan(self.qp, self.maps)
+        return self.record.plan()
 
     def start(self, model, reference, time, log, x0) -> None:
         spec = self.spec
@@ -71,7 +74,8 @@ class MPCController(Controller):
             reference, time, model.ts, spec.horizon, spec.velocity_reference, qp.ref_index
         )
         self.maps = StepMaps.build(qp, windows, references)
-        self.record = CaseRecord(len(time), log)
+        self.record = CaseRecord(len(time), log, qp, self.maps)
+        self.step_vectors = qp_vectors_function(qp, self.maps)
         self.backend, solve = self._solver(problem, qp, windows)
         log.status[:] = UNCONSTRAINED  # every step is a shortcut step until it runs the QP
         self.step = self._step_function(solve)
@@ -84,18 +88,18 @@ class MPCController(Controller):
         spec = self.spec
         if qp.constraints.shape[0] == 0 and qp.box_bound is None:
             return None, None
-        box = (-qp.box_bound, qp.box_bound) if qp.box_bound is not None else (None, None)
+        lb, ub = (-qp.box_bound, qp.box_bound) if qp.box_bound is not None else (None, None)
         if spec.formulation == "sparse":
             backend, gradient_map = sparse_backend(problem, qp, spec.solver_settings)
             gradients = windows @ gradient_map.T  # the reference's part of the sparse QP's g, per step
 
             def solve(k, x, g, lower, upper, warm):
-                return backend.solve_at(x, gradients[k], g, lower, upper, *box, warm_start=warm)
+                return backend.solve_at(x, gradients[k], g, lower, upper, lb, ub, warm_start=warm)
         else:
             backend = make_backend(spec.backend, qp.structure, spec.solver_settings)
 
             def solve(k, x, g, lower, upper, warm):
-                return backend.solve(g, lower, upper, *box, warm_start=warm)
+                return backend.solve(g, lower, upper, lb, ub, warm_start=warm)
 
         return backend, solve
 
@@ -129,37 +133,27 @@ class MPCController(Controller):
 
     def _qp_step_function(self, solve: Solve):
         """(k, x) -> u_0 (4,) of step k through the QP, or the fallback input; records the plan."""
-        qp, maps, record = self.qp, self.maps, self.record
-        log, variables, multipliers = record.log, record.variables, record.multipliers
-        vectors = self.qp_vectors
-        first_v, first_x = qp.nu[:N_INPUTS].T, qp.mu[:N_INPUTS].T  # u_0 = Nu_0 z + Mu_0 x
+        record, vectors, first_v = self.record, self.step_vectors, self.qp.nu[:N_INPUTS].T
+        variables, multipliers = record.variables, record.multipliers
+        warm_start = record.warm_start if self.backend.reads_warm_start else _no_warm_start
+        status, iterations, qp_solved = record.log.status, record.log.iterations, record.log.qp_solved
 
         def qp_step(k: int, x: np.ndarray) -> np.ndarray:
-            g, lower, upper = vectors(k, x)
-            plan = record.plan(qp, maps)
-            result = solve(k, x, g, lower, upper, None if plan is None else plan.warm_start(qp, k))
-            log.status[k], log.iterations[k], log.qp_solved[k] = result.status, result.iterations, True
+            first_x, g, lower, upper = vectors(k, x)  # u_0 = Nu_0 z + Mu_0 x
+            result = solve(k, x, g, lower, upper, warm_start(k))
+            status[k] = result.status
+            iterations[k], qp_solved[k] = result.iterations, True
             if result.status not in USABLE:
-                return self._fallback(k, x, (g, lower, upper), plan)
+                return self._fallback(k, x, (g, lower, upper), record.plan())
             z = result.z
             variables[k], multipliers[k], record.last_usable = z, result.duals, k
-            return _dgemv(1.0, first_v, z, 1.0, _dgemv(1.0, first_x, x, trans=1), trans=1)
+            return _dgemv(1.0, first_v, z, 1.0, first_x, trans=1)
 
         return qp_step
 
     def qp_vectors(self, k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(g, l, u) of step k's QP at state x (the box, if any, is constant: +-box_bound): g = Gx x +
-        Gr X_ref (eq. 4.8), l = lo0 - L x, u = hi0 - L x (each one BLAS call: beta y + alpha A x)."""
-        qp = self.qp
-        gradient = _dgemv(1.0, qp.grad_x.T, x, 1.0, self.maps.gradient_offsets[k], trans=1)
-        if not len(qp.bound_x):
-            return gradient, qp.lower0, qp.upper0
-        bound_t = qp.bound_x.T
-        return (
-            gradient,
-            _dgemv(-1.0, bound_t, x, 1.0, qp.lower0, trans=1),
-            _dgemv(-1.0, bound_t, x, 1.0, qp.upper0, trans=1),
-        )
+        """(g, l, u) of step k's QP at state x, as the step computes them (``qp_vectors_function``)."""
+        return self.step_vectors(k, x)[1:]
 
     def _fallback(self, k: int, x: np.ndarray, vectors, plan: Plan | None) -> np.ndarray:
         """The input of step k, whose QP has no usable solution (``fallback.py``); with ``soft``, the
@@ -221,6 +215,32 @@ class MPCController(Controller):
         return int(np.count_nonzero(rows >= self.maps.thresholds))
 
 
+def _no_warm_start(k: int) -> None:
+    """The warm start for a backend that reads none (``Backend.reads_warm_start``)."""
+    return None
+
+
+def qp_vectors_function(qp: CondensedQP, maps: StepMaps) -> StepVectors:
+    """(k, x) -> (Mu_0 x (4,), g, l, u) of step k's QP at state x (the box, if any, is constant:
+    +-box_bound): g = Gx x + Gr X_ref (eq. 4.8), l = lo0 - L x, u = hi0 - L x; Mu_0 x is u_0's share
+    of the state (u_0 = Mu_0 x + Nu_0 z). One BLAS product y = [Mu_0; Gx; L] x + [0; Gr X_ref; 0]
+    for all (new arrays each step: a backend may keep them). BLAS sums each row as in a product of
+    its block alone when the blocks start at multiples of 4 rows (4 and n = 4N rows before L),
+    so the vectors have the bits of one product per block."""
+    n_u, n = N_INPUTS, qp.hessian.shape[0]
+    rows_t = np.vstack([qp.mu[:n_u], qp.grad_x, qp.bound_x]).T
+    offsets = np.zeros((len(maps.gradient_offsets), n_u + n + len(qp.bound_x)))
+    offsets[:, n_u : n_u + n] = maps.gradient_offsets
+    lower0, upper0, end = qp.lower0, qp.upper0, n_u + n
+
+    def vectors(k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        y = _dgemv(1.0, rows_t, x, 1.0, offsets[k], trans=1)
+        rows = y[end:]  # L x
+        return y[:n_u], y[n_u:end], np.subtract(lower0, rows), np.subtract(upper0, rows)
+
+    return vectors
+
+
 def preview_windows(
     reference, time: np.ndarray, ts: float, horizon: int, velocity_reference: bool, ref_index: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -246,4 +266,4 @@ def sparse_backend(problem: MPCProblem, qp: CondensedQP, settings: dict):
     return SparseProxsuite(data, qp, problem.condensing_gain, settings), -2.0 * weights_full[:, ref_columns]
 
 
-__all__ = ["MPCController", "preview_windows", "sparse_backend"]
+__all__ = ["MPCController", "preview_windows", "qp_vectors_function", "sparse_backend"]

@@ -1,5 +1,6 @@
 """The MPC's plan: what one usable step decided for the whole horizon, and how the next steps use it
-(the warm start of their QP, the open-loop inputs of the ``shift`` fallback).
+(the open-loop inputs of the ``shift`` fallback; the warm start of their QP is the same plan shifted
+by ``CondensedQP.shift_primal``/``shift_dual``, ``steps.CaseRecord.warm_start``).
 
 A plan is made at step k from the state x_k with the QP's input variables z (n,) (the QP's solution,
 or the unconstrained minimiser on a shortcut step) and the row multipliers of its general rows (m,)
@@ -35,12 +36,3 @@ class Plan:
     def input_at(self, qp: CondensedQP, k: int) -> np.ndarray:
         """(4,) the plan's input for step k >= step on open loop (its last input after the horizon)."""
         return self.inputs(qp)[min(k - self.step, qp.horizon - 1)]
-
-    def warm_start(self, qp: CondensedQP, k: int) -> tuple[np.ndarray, np.ndarray | None]:
-        """(z (n,), row multipliers (m,) or None) for step k > step: the plan shifted by the steps
-        since it (a new last stage gets v = 0, the LQR tail; its rows' multipliers 0)."""
-        variables, multipliers = self.variables, self.multipliers
-        for _ in range(k - self.step):
-            variables = qp.shift_primal(variables)
-            multipliers = None if multipliers is None else qp.shift_dual(multipliers)
-        return variables, multipliers

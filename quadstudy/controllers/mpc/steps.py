@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadstudy.backends.base import WarmStart
 from quadstudy.controllers.base import ControlAction, StepLog
 from quadstudy.controllers.mpc.condensing import CondensedQP
 from quadstudy.controllers.mpc.plan import Plan
@@ -83,11 +84,24 @@ class CaseRecord:
     as seen; applied[k] (4,) the input of step k (None: not taken); variables[k] (n,) and
     multipliers[k] (m,) or None: the QP's answer at a QP step with a usable solution (None
     otherwise); last_usable: the last step with a usable plan (None before the first); soft: the
-    soft-constrained QP, once a fallback built it; log, action: the simulator's."""
+    soft-constrained QP, once a fallback built it; log, action: the simulator's; qp, maps: the
+    case's (for a shortcut step's plan: the unconstrained minimiser)."""
 
-    __slots__ = ("action", "applied", "last_usable", "log", "multipliers", "soft", "states", "variables")
+    __slots__ = (
+        "action",
+        "applied",
+        "last_usable",
+        "log",
+        "maps",
+        "multipliers",
+        "qp",
+        "soft",
+        "states",
+        "variables",
+        "warm",
+    )
 
-    def __init__(self, samples: int, log: StepLog) -> None:
+    def __init__(self, samples: int, log: StepLog, qp: CondensedQP, maps: StepMaps) -> None:
         self.states = np.zeros((samples, N_STATES))
         self.applied: list[np.ndarray | None] = [None] * samples
         self.variables: list[np.ndarray | None] = [None] * samples
@@ -96,13 +110,43 @@ class CaseRecord:
         self.soft = None
         self.log = log
         self.action = ControlAction(np.zeros(N_INPUTS))
+        self.qp, self.maps = qp, maps
+        self.warm = _PlanWarmStart(self)
 
-    def plan(self, qp: CondensedQP, maps: StepMaps) -> Plan | None:
+    def plan_variables(self, k: int) -> np.ndarray:
+        """z (n,) of the plan of usable step k: the QP's, or a shortcut step's unconstrained minimiser."""
+        variables = self.variables[k]
+        if variables is None:
+            return self.qp.unc_x @ self.states[k] + self.maps.minimiser_offsets[k]
+        return variables
+
+    def plan(self) -> Plan | None:
         """The last usable plan (a shortcut step's: the unconstrained minimiser), None before one."""
         k = self.last_usable
         if k is None:
             return None
-        state, variables = self.states[k], self.variables[k]
-        if variables is None:
-            variables = qp.unc_x @ state + maps.minimiser_offsets[k]
-        return Plan(k, state, variables, self.multipliers[k])
+        return Plan(k, self.states[k], self.plan_variables(k), self.multipliers[k])
+
+    def warm_start(self, k: int) -> WarmStart | None:
+        """The last usable plan shifted to step k, as the backend's warm start (``Plan.warm_start``'s
+        vectors, computed when the backend reads them; one object reused), None before a plan."""
+        last = self.last_usable
+        if last is None:
+            return None
+        warm = self.warm
+        warm.step = last
+        return warm.reset(self.variables[last], self.multipliers[last], k - last)
+
+
+class _PlanWarmStart(WarmStart):
+    """A case's warm start: the plan of step ``step`` of ``record`` (a shortcut step's z is computed
+    only when a backend reads it)."""
+
+    __slots__ = ("record", "step")
+
+    def __init__(self, record: CaseRecord) -> None:
+        super().__init__(record.qp.shift_primal, record.qp.shift_dual)
+        self.record, self.step = record, 0
+
+    def unshifted_variables(self) -> np.ndarray:
+        return self.record.plan_variables(self.step)
