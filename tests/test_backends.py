@@ -385,7 +385,7 @@ def test_daqp_starts_from_the_shifted_plan_s_active_rows(box):
 
     n, m = 6, 6
     structure = QPStructure(np.eye(n), np.random.default_rng(0).normal(size=(m, n)), box)
-    backend = make_backend("daqp", structure)
+    backend = make_backend("daqp", structure, {"warm_start": "shifted"})
     shift = _shift(3, 2)
     duals = np.array([0.0, -2.0, 1.0, 0.0, -0.5, 3.0])
     for shifts in range(4):

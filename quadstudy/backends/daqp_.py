@@ -1,6 +1,8 @@
 """DAQP backend (dual active set, exact: the answer solves the KKT system of its final active set).
-Warm-starts from the controller's shifted plan (its active rows, from the shifted multipliers); on
-an infeasible problem it reports ``infeasible`` and the controller falls back.
+Warm-starts from its own last working set (``previous``, the default: DAQP keeps it between solves
+when ``update`` gets no senses) or from the controller's shifted plan (``shifted``: its active rows,
+from the shifted multipliers); on an infeasible problem it reports ``infeasible`` and the
+controller falls back.
 
 One ``daqp.Model`` workspace per case: ``setup`` factorises H once, each solve only updates
 ``f`` and the bounds. DAQP takes the box of the plain condensing as its simple bounds (the first n
@@ -39,7 +41,9 @@ STATUS_MAP = {
 #: SPEC section 2 (1e-9 or tighter): DAQP's default primal tolerance (1e-6) accepts rows violated by
 #: up to 1e-6; 1e-10 keeps the active set exact for these well-scaled rows.
 DEFAULT_SETTINGS = {"primal_tol": 1e-10, "iter_limit": 1000}
-OWN_SETTINGS = {"warm_start": "shifted"}
+#: ``previous`` needs about half the iterations of ``shifted`` on the m = 2 bench path at N = 5-20
+#: (481 vs 1046 at N = 5; 1220 vs 1847 at N = 20) and no Python per step; 10 % more at N = 40.
+OWN_SETTINGS = {"warm_start": "previous"}
 WARM_START_MODES = ("shifted", "previous")
 _ACTIVE, _LOWER = 1, 2  # DAQP's constraint sense bits
 #: sign(multiplier) & _SENSE_BITS is DAQP's sense of a row: 1 -> _ACTIVE, -1 -> _ACTIVE | _LOWER, 0 -> free.
