@@ -157,7 +157,10 @@ def test_a_disk_full_mid_run_stops_in_one_line_and_resume_completes_it(tmp_path,
 
 @pytest.mark.parametrize(
     "where, reason",
-    [("chunk", "unreadable (CRCValidationError"), ("summary", "the summary section's CRC does not match")],
+    [
+        ("chunk", "the data section's CRC does not match"),
+        ("summary", "the summary section's CRC does not match"),
+    ],
 )
 def test_resume_reruns_a_log_with_a_flipped_byte_and_says_so(tmp_path, where, reason):
     study, out = write(tmp_path, SMALL), tmp_path / "out"
@@ -173,6 +176,24 @@ def test_resume_reruns_a_log_with_a_flipped_byte_and_says_so(tmp_path, where, re
     assert result.exit_code == 0 and "2 reused" in result.output
     assert f"note: small-lqr.mcap: not reused, {reason}" in result.output
     check_log(log)
+
+
+def test_a_log_cut_short_anywhere_or_with_any_byte_flipped_is_damaged(tmp_path):
+    """Every byte of a log is under a CRC or a literal check (docs/failure-modes.md)."""
+    study, out = write(tmp_path, SMALL), tmp_path / "out"
+    run(study, "--out", out)
+    log = out / "small" / "small-lqr.mcap"
+    whole = log.read_bytes()
+    for cut in range(0, len(whole), 97):
+        log.write_bytes(whole[:cut])
+        with pytest.raises(DamagedLog):
+            check_log(log)
+    for flipped in range(0, len(whole), 89):
+        data = bytearray(whole)
+        data[flipped] ^= 0x10
+        log.write_bytes(bytes(data))
+        with pytest.raises(DamagedLog):
+            check_log(log)
 
 
 def test_resume_reruns_a_log_whose_summary_row_disagrees_with_its_data(tmp_path):

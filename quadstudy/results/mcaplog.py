@@ -27,7 +27,6 @@ written atomically (``atomic.write_atomic``: temporary file in the same director
 from __future__ import annotations
 
 import functools
-import io
 import json
 import math
 from collections.abc import Callable
@@ -45,6 +44,7 @@ from quadstudy.results import scene
 from quadstudy.results.atomic import write_atomic
 from quadstudy.results.jsonrows import fill_rows, json_rows, number_tokens, side_by_side, value_tokens
 from quadstudy.results.mcapfile import ChannelMessages, mcap_bytes
+from quadstudy.results.mcapscan import DamagedLog, Scan, scan
 from quadstudy.results.trajectory import (
     CASE_STATUSES,
     FORCE_NAMES,
@@ -371,6 +371,9 @@ def _readable(read: Callable) -> Callable:
     def checked(path, *args, **kwargs):
         try:
             return read(path, *args, **kwargs)
+        except DamagedLog as damage:
+            where = "<log>" if isinstance(path, bytes) else path
+            raise ValueError(f"{where}: not a readable MCAP case log ({damage})") from None
         except (ValueError, OSError):
             raise
         except Exception as error:  # noqa: BLE001 - damaged bytes meet the reader in many places
@@ -384,49 +387,49 @@ def _readable(read: Callable) -> Callable:
 
 @_readable
 def read_case_log(path: Path | bytes) -> CaseLog:
-    """Read a log written by ``write_case_log`` (chunk CRCs checked), from its file or from the bytes
-    ``encode_case_log`` made (then messages name it ``<log>``), every topic but the Foxglove scene's
-    (``scene.SCENE_TOPICS``, drawn by Foxglove, not data of the case).
+    """Read a log written by ``write_case_log`` (every CRC checked: ``mcapscan.scan``), from its file or
+    from the bytes ``encode_case_log`` made (then messages name it ``<log>``), every topic but the
+    Foxglove scene's (``scene.SCENE_TOPICS``, drawn by Foxglove, not data of the case).
 
     Field types come from each channel's schema in the file, so the file is self-describing.
-    Raises ValueError when the summary or the ``case``/``versions`` metadata is missing.
+    Raises ValueError when the file is damaged, or the summary or the ``case``/``versions``
+    metadata is missing.
     """
     if isinstance(path, bytes):
-        stream, path = io.BytesIO(path), "<log>"
-    else:
-        stream = open(path, "rb")  # noqa: SIM115 - closed by the with below
-    with stream:
-        reader = make_reader(stream, validate_crcs=True)
-        summary = reader.get_summary()
-        if summary is None:
-            raise ValueError(f"{path}: MCAP file without a summary section")
-        metadata = {record.name: record.metadata for record in reader.iter_metadata()}
-        channels = {i: c for i, c in summary.channels.items() if c.topic not in scene.SCENE_TOPICS}
-        data: dict[int, list[bytes]] = {channel_id: [] for channel_id in channels}
-        times: dict[int, list[int]] = {channel_id: [] for channel_id in channels}
-        topics = [channel.topic for channel in channels.values()]
-        for _, channel, message in reader.iter_messages(topics=topics, log_time_order=False):
-            data[channel.id].append(message.data)
-            times[channel.id].append(message.log_time)
+        return case_log(scan(path), "<log>")
+    return case_log(scan(Path(path).read_bytes()), path)
+
+
+def case_log(found: Scan, path: Path | str) -> CaseLog:
+    """The ``CaseLog`` of a file already scanned (``read_case_log``); ``path`` names it in errors."""
+    if found.message_count is None:
+        raise ValueError(f"{path}: MCAP file without a summary section")
     for name in ("case", "versions"):
-        if name not in metadata:
+        if name not in found.metadata:
             raise ValueError(f"{path}: no {name!r} metadata record")
     topics = {}
-    for channel_id, channel in channels.items():
-        schema = summary.schemas.get(channel.schema_id)
-        properties = json.loads(schema.data)["properties"] if schema is not None else {}
-        topics[channel.topic] = _decode(data[channel_id], properties)
-        topics[channel.topic][TIME_FIELD] = np.array(times[channel_id], dtype=np.int64)
-    case = metadata["case"]
+    for channel_id, (topic, schema_id) in found.channels.items():
+        if topic in scene.SCENE_TOPICS:
+            continue
+        schema = found.schemas.get(schema_id)
+        times, payloads = found.messages.get(channel_id, ([], []))
+        topics[topic] = _decode(payloads, _schema_properties(schema[2]) if schema is not None else {})
+        topics[topic][TIME_FIELD] = np.array(times, dtype=np.int64)
+    case = found.metadata["case"]
     return CaseLog(
         definition=json.loads(case["definition"]),
         case_id=case["id"],
         status=case["status"],
         message=case["message"],
-        versions=dict(metadata["versions"]),
+        versions=dict(found.metadata["versions"]),
         topics=topics,
         solver_settings=json.loads(case.get("solver", "{}")),
     )
+
+
+@functools.lru_cache(maxsize=64)
+def _schema_properties(data: bytes) -> dict[str, dict]:
+    return json.loads(data)["properties"]
 
 
 @_readable
@@ -442,7 +445,7 @@ def read_metadata(path: Path) -> dict[str, dict[str, str]]:
 
 
 def _decode(payloads: list[bytes], properties: dict[str, dict]) -> dict[str, np.ndarray]:
-    messages = [json.loads(payload) for payload in payloads]
+    messages = json.loads(b"[" + b",".join(payloads) + b"]")  # one parse for the topic's messages
     names = list(properties) or (list(messages[0]) if messages else [])
     return {
         name: _column([m[name] for m in messages], properties.get(name, {}).get("type")) for name in names

@@ -35,12 +35,7 @@ from quadstudy.results.check import DamagedLog, check_log
 from quadstudy.results.commit import LogBatch
 from quadstudy.results.folder import prepare_study_folder
 from quadstudy.results.layout import SUMMARY_FILE, log_path
-from quadstudy.results.mcaplog import (
-    encode_case_log,
-    read_case_log,
-    read_metadata,
-    to_trajectory,
-)
+from quadstudy.results.mcaplog import case_log, encode_case_log, to_trajectory
 from quadstudy.results.trajectory import Trajectory
 from quadstudy.results.versions import package_versions
 from quadstudy.run import executors
@@ -181,13 +176,13 @@ def reusable_outcome(case: CaseSpec, out_dir: Path, notes: list[str] | None = No
     if not path.is_file():
         return None
     try:
-        check_log(path)
-        records = read_metadata(path)
+        found = check_log(path)
+        records = found.metadata
         record, status = records[RUN_RECORD], records["case"]["status"]
         if record["case_hash"] != case.content_hash() or status not in REUSABLE:
             return None
         row = row_from_json(record["summary_row"])
-        if row_to_json(_summary(case, to_trajectory(read_case_log(path)))) != row_to_json(row):
+        if row_to_json(_summary(case, to_trajectory(case_log(found, path)))) != row_to_json(row):
             raise DamagedLog("its summary row differs from the one its data give")
         return _outcome(case, status, records["case"]["message"], row, reused=True)
     except DamagedLog as damage:
