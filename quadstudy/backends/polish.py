@@ -8,8 +8,8 @@ convex, so a KKT point is its unique solution, whatever produced the guess).
 
 - ``__call__`` (polish): from an iterative solver's approximate z, the rows within a tolerance of a
   bound, from the tightest tolerance to the loosest.
-- ``warm_start``: from row multipliers (the controller's shifted plan), then from the last answer
-  this object verified (unshifted: an active row at the end of the horizon often stays there),
+- ``warm_start``: from the last answer this object verified (unshifted: an active row at the end
+  of the horizon often stays there), then from row multipliers (the controller's shifted plan),
   each repaired a few times when it fails: rows with a multiplier of the wrong sign leave, rows
   that the guess's point violates join (a bounded number of active-set moves; no convergence
   promise, the backend's solver runs when they do not verify).
@@ -78,12 +78,14 @@ class ActiveSetPolish:
     def warm_start(
         self, g, lower, upper, lb, ub, shifted: np.ndarray | None, repairs: int = WARM_START_REPAIRS
     ) -> tuple[np.ndarray, np.ndarray] | None:
-        """(exact optimum, row multipliers (m,)) from the guess ``shifted``, then ``previous``, each
+        """(exact optimum, row multipliers (m,)) from ``previous``, then the guess ``shifted``, each
         tried as it is and then after up to ``repairs`` active-set moves; None when none verifies.
         A guess: row multipliers (m,) of the general rows (> 0: held at the upper bound, < 0: at the
-        lower one, 0: free; box rows start free), or None (skipped)."""
+        lower one, 0: free; box rows start free), or None (skipped). ``previous`` first: on the m = 2
+        path at N = 5 it takes 3.8 KKT solves per step instead of 8.4 (shifted first), the same steps
+        verify."""
         problem = None
-        for duals in (shifted, self.previous):
+        for duals in (self.previous, shifted):
             if duals is None:
                 continue
             problem = problem or self._problem(g, lower, upper, lb, ub)

@@ -56,8 +56,8 @@ DEFAULT_SETTINGS = {
 #: Our own settings (not ProxQP's): ``warm_start``: ``shifted`` (the controller's shifted plan and
 #: multipliers), ``previous`` (ProxQP's last result as it is), ``none`` (cold every solve);
 #: ``polish_active_set``: make the answer exact (see the module docstring); ``guess_active_set``:
-#: before ProxQP, solve the KKT system of the shifted plan's active set, then of the previous
-#: answer's, each with a few active-set repairs (``ActiveSetPolish.warm_start``), and keep the first
+#: before ProxQP, solve the KKT system of the previous answer's active set, then of the shifted
+#: plan's, each with a few active-set repairs (``ActiveSetPolish.warm_start``), and keep the first
 #: that verifies (the exact optimum; the step then reports 0 iterations), as an active-set solver
 #: warm-starts. ProxQP dense costs about (n + m)^3 per solve (1 ms at N = 40, 3.5 ms at N = 80 for
 #: 4 iterations here), so this is what keeps long horizons fast.
