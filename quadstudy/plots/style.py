@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import contextlib
 import functools
+from collections import OrderedDict
 from pathlib import Path
 
 import matplotlib
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.figure import Figure
 
 from quadstudy.results.atomic import atomic_file
@@ -98,11 +99,36 @@ def styled(build):
     return wrapper
 
 
+#: Renderers kept for reuse, one per (width px, height px, dpi), the least recently used dropped first.
+RENDERERS_KEPT = 8
+_RENDERERS: OrderedDict[tuple, RendererAgg] = OrderedDict()
+
+
+class SharedRendererCanvas(FigureCanvasAgg):
+    """An Agg canvas that draws with the renderer of this process for its pixel size and dpi.
+
+    matplotlib caches text extents and parsed mathtext per renderer, and a new canvas makes a new
+    renderer: every figure measured its tick labels and titles again (a tenth of a plot run). Figures
+    of a plot run come in a few sizes, so sharing renderers keeps those caches warm. A draw clears
+    the renderer first, so a figure's pixels are valid until the next figure of its size is drawn.
+    """
+
+    def get_renderer(self):
+        width, height = self.get_width_height(physical=True)
+        key = (width, height, self.figure.dpi)
+        renderer = _RENDERERS.pop(key, None) or RendererAgg(width, height, self.figure.dpi)
+        _RENDERERS[key] = renderer
+        while len(_RENDERERS) > RENDERERS_KEPT:
+            _RENDERERS.popitem(last=False)
+        self.renderer = renderer
+        return renderer
+
+
 def new_figure(width: float, height: float, fixed: bool = False) -> Figure:
-    """A figure of ``width`` x ``height`` inches on an Agg canvas; constrained layout, or none when
-    ``fixed`` (the caller places its axes with ``fixed_layout``)."""
+    """A figure of ``width`` x ``height`` inches on an Agg canvas (``SharedRendererCanvas``);
+    constrained layout, or none when ``fixed`` (the caller places its axes with ``fixed_layout``)."""
     figure = Figure(figsize=(width, height), layout="none" if fixed else None)
-    FigureCanvasAgg(figure)
+    SharedRendererCanvas(figure)
     return figure
 
 
