@@ -432,8 +432,18 @@ def test_disturbance_windows_are_shaded_on_every_per_case_figure(results):
     ):
         for ax in figure.axes:
             shaded = [p for p in ax.patches if p.get_facecolor()[:3] == pytest.approx((0.6, 0.6, 0.6))]
-            assert len(shaded) == acting.sum()
-            assert min(p.get_x() for p in shaded) == record.trajectory.time[acting][0]
+            spans = [(p.get_x(), p.get_x() + p.get_width()) for p in shaded]
+            covered = [any(start <= t < end for start, end in spans) for t in record.trajectory.time]
+            np.testing.assert_array_equal(covered, acting)
+            assert len(shaded) == 1  # one pulse: one span, not one per held interval
+
+
+def test_acting_spans_join_consecutive_held_intervals():
+    time = np.array([0.0, 0.2, 0.4, 0.6, 0.8, 1.0])
+    acting = np.array([False, True, True, False, True, True])
+    assert figures.acting_spans(time, acting) == [(0.2, 0.6), (0.8, pytest.approx(1.2))]
+    assert figures.acting_spans(time, np.zeros(6, bool)) == []
+    assert figures.acting_spans(np.array([]), np.array([], bool)) == []
 
 
 def test_xy_view_draws_the_logged_plane_path_and_only_for_moving_references(results):

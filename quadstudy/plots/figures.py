@@ -553,12 +553,21 @@ def disturbance_figure(records: list[CaseRecord], title: str) -> Figure:
 
 
 def _shade(ax: Axes, time: np.ndarray, acting: np.ndarray, label: str | None = None) -> None:
-    """Shade each held interval [t_k, t_k+1) in which the force acts (``label`` on the first)."""
-    step = np.diff(time).min() if len(time) > 1 else 0.0
-    for k in np.flatnonzero(acting):
-        end = time[k + 1] if k + 1 < len(time) else time[k] + step
-        ax.axvspan(time[k], end, color="0.6", alpha=0.18, linewidth=0, label=label)
+    """Shade the held intervals [t_k, t_k+1) in which the force acts, one span per run of
+    consecutive ones (``label`` on the first)."""
+    for start, end in acting_spans(time, acting):
+        ax.axvspan(start, end, color="0.6", alpha=0.18, linewidth=0, label=label)
         label = None
+
+
+def acting_spans(time: np.ndarray, acting: np.ndarray) -> list[tuple[float, float]]:
+    """(start, end) in s of each run of consecutive held intervals [t_k, t_k+1) where ``acting``
+    (K bools, one per sample time of the (K,) ``time``); the last interval ends one step after t_K-1."""
+    step = np.diff(time).min() if len(time) > 1 else 0.0
+    ends = np.append(time[1:], time[-1:] + step)
+    edges = np.diff(np.concatenate(([0], np.asarray(acting, dtype=int), [0])))
+    first, last = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return [(float(time[a]), float(ends[b])) for a, b in zip(first, last, strict=True)]
 
 
 @styled
