@@ -428,11 +428,10 @@ def vstar_figure(
     """V*(k) over time: one panel per entry of ``panels`` (title -> [(record, label, colour)]),
     laid out in ``columns``; a triangle marks every k where V* rose above V*(k-1)."""
     rows = -(-len(panels) // columns)
-    single = len(panels) == 1
-    figure = new_figure(WIDTH if columns == 1 else 4.4 * columns, 0.9 + 2.6 * rows, fixed=single)
+    figure = new_figure(WIDTH if columns == 1 else 4.4 * columns, 0.9 + 2.6 * rows, fixed=True)
     axes = figure.subplots(rows, columns, squeeze=False, sharex=True)
-    if single:
-        fixed_layout(figure, 1, top=0.25 + 0.2 * (title.count("\n") + 1) + 0.25)
+    top = 0.2 + 0.2 * (title.count("\n") + 1) + 0.2
+    fixed_layout(figure, rows, columns, left=0.8, right=0.2, top=top, gap=0.4, column_gap=0.85)
     for ax, (panel_title, lines) in zip(axes.flat, panels.items(), strict=False):
         _vstar_panel(ax, lines)
         ax.set_title(panel_title, loc="left", y=TITLE_Y)
@@ -489,8 +488,9 @@ def moves_in_plane(record: CaseRecord, span: float = 1e-6) -> bool:
 @styled
 def path3d_figure(record: CaseRecord, title: str) -> Figure:
     """The flown path against the reference path in 3-D, with start and end marked."""
-    figure = new_figure(6.5, 5.6)
+    figure = new_figure(6.5, 5.6, fixed=True)
     ax = figure.add_subplot(projection="3d")
+    fixed_layout(figure, 1, left=0.05, right=0.3, top=0.35, bottom=0.1)
     position, reference = record.trajectory.outputs[:, :3], record.trajectory.reference[:, :3]
     ax.plot(*position.T, label=case_label(record) + _diverged_note(record), color=SERIES_COLORS[0])
     ax.plot(*reference.T, label="reference", **REFERENCE)
@@ -518,8 +518,9 @@ def _describe_force(force) -> str:
 def disturbance_figure(records: list[CaseRecord], title: str) -> Figure:
     """One column per case: position x, y, z against the reference, then the force; the time the
     force acts is shaded."""
-    figure = new_figure(4.3 * len(records), 0.9 + 1.8 * 4)
+    figure = new_figure(4.3 * len(records), 0.9 + 1.8 * 4, fixed=True)
     grid = figure.subplots(4, len(records), sharex=True, sharey="row", squeeze=False)
+    fixed_layout(figure, 4, len(records), left=0.8, right=1.3, top=0.62, gap=0.3, column_gap=0.5)
     for column, record in enumerate(records):
         traj, axes = record.trajectory, grid[:, column]
         acting = np.any(traj.disturbance != 0.0, axis=1)

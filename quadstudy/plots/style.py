@@ -135,24 +135,28 @@ def new_figure(width: float, height: float, fixed: bool = False) -> Figure:
 def fixed_layout(
     figure: Figure,
     rows: int,
+    columns: int = 1,
     *,
     left: float = 0.95,
     right: float = 0.3,
     top: float = 0.55,
     bottom: float = 0.5,
     gap: float = 0.45,
+    column_gap: float = 0.9,
 ) -> None:
-    """Margins and the gap between ``rows`` stacked axes, in inches, without a layout engine: a
-    constrained layout draws a figure twice when it is saved, which doubled the cost of the
-    per-case figures."""
+    """Margins and the gaps between a grid of ``rows`` x ``columns`` axes (``gap`` between rows,
+    ``column_gap`` between columns), in inches, without a layout engine: a constrained layout draws
+    a figure twice when it is saved, which doubled the cost of the per-case figures."""
     width, height = figure.get_size_inches()
     axes_height = (height - top - bottom - gap * (rows - 1)) / rows
+    axes_width = (width - left - right - column_gap * (columns - 1)) / columns
     figure.subplots_adjust(
         left=left / width,
         right=1 - right / width,
         bottom=bottom / height,
         top=1 - top / height,
         hspace=gap / axes_height,
+        wspace=column_gap / axes_width,
     )
 
 
