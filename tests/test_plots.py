@@ -3,6 +3,7 @@ the CLI end to end on a tiny study, the Foxglove layout."""
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import subprocess
@@ -16,13 +17,14 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
+import matplotlib  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from typer.testing import CliRunner  # noqa: E402
 
 from quadstudy.analysis import metrics  # noqa: E402
 from quadstudy.analysis.stability import read_case  # noqa: E402
 from quadstudy.cli import app  # noqa: E402
-from quadstudy.plots import figures, paper, plot_folder  # noqa: E402
+from quadstudy.plots import figures, paper, plot_folder, style  # noqa: E402
 from quadstudy.results.mcaplog import (  # noqa: E402
     TIME_FIELD,
     TOPIC_SCHEMAS,
@@ -436,6 +438,38 @@ def test_disturbance_windows_are_shaded_on_every_per_case_figure(results):
             covered = [any(start <= t < end for start, end in spans) for t in record.trajectory.time]
             np.testing.assert_array_equal(covered, acting)
             assert len(shaded) == 1  # one pulse: one span, not one per held interval
+
+
+def test_figures_reused_within_a_plot_run_draw_the_same_pixels_as_new_ones(results):
+    records = [
+        read_case(results / f"{name}.mcap") for name in ("disturbance-d1", "step_response-mpc", DIVERGED)
+    ]
+    builders = {
+        "tracking": figures.tracking_figure,
+        "inputs": lambda record: figures.inputs_figure([record]),
+        "vstar": figures.case_vstar_figure,
+        "xy": figures.xy_figure,
+    }
+
+    def pixels(figure) -> bytes:
+        stream = io.BytesIO()
+        figure.savefig(stream, format="rgba", dpi=40)
+        return stream.getvalue()
+
+    with matplotlib.rc_context(style.RC):  # as saving in a run does
+        new = {(kind, r.id): pixels(build(r)) for kind, build in builders.items() for r in records}
+    assert figures.tracking_figure(records[0]) is not figures.tracking_figure(records[0])  # outside a run
+    style.apply()
+    try:
+        for kind, build in builders.items():
+            first = build(records[0])
+            assert build(records[0]) is first, f"{kind}: reused in a run"
+            for record in [*records, *reversed(records)]:
+                assert pixels(build(record)) == new[kind, record.id], (
+                    f"{kind} of {record.id} after another case"
+                )
+    finally:
+        style.restore()
 
 
 def test_acting_spans_join_consecutive_held_intervals():

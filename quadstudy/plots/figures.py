@@ -31,6 +31,7 @@ from quadstudy.plots.style import (
     VERDICT_COLORS,
     fixed_layout,
     new_figure,
+    reused,
     styled,
 )
 from quadstudy.results.trajectory import (
@@ -139,13 +140,19 @@ def _time_rows(
     row_title_lines: int = 1,
 ) -> tuple[Figure, list[Axes]]:
     """``rows`` axes sharing the time axis, placed by ``fixed_layout`` (margins in inches; room
-    above the first row for the figure's title and the row's own title of ``row_title_lines``)."""
+    above the first row for the figure's title and the row's own title of ``row_title_lines``);
+    reused within a plot run (``style.reused``)."""
     top = 0.2 + 0.2 * title_lines + 0.16 * row_title_lines
-    figure = new_figure(width, top + bottom + height * rows + gap * (rows - 1), fixed=True)
-    axes = list(np.atleast_1d(figure.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]))
-    fixed_layout(figure, rows, right=right, top=top, bottom=bottom, gap=gap)
-    axes[-1].set_xlabel(TIME_LABEL)
-    return figure, axes
+
+    def make() -> Figure:
+        figure = new_figure(width, top + bottom + height * rows + gap * (rows - 1), fixed=True)
+        axes = figure.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+        fixed_layout(figure, rows, right=right, top=top, bottom=bottom, gap=gap)
+        axes[-1].set_xlabel(TIME_LABEL)
+        return figure
+
+    figure = reused(("time rows", rows, height, width, top, right, bottom, gap), make)
+    return figure, list(figure.axes)
 
 
 def _title_lines(title: str, records: list[CaseRecord]) -> int:
@@ -426,19 +433,25 @@ def vstar_figure(
     panels: dict[str, list[tuple[CaseRecord, str, str]]], title: str, columns: int = 1
 ) -> Figure:
     """V*(k) over time: one panel per entry of ``panels`` (title -> [(record, label, colour)]),
-    laid out in ``columns``; a triangle marks every k where V* rose above V*(k-1)."""
+    laid out in ``columns``; a triangle marks every k where V* rose above V*(k-1). Reused within a
+    plot run (``style.reused``)."""
     rows = -(-len(panels) // columns)
-    figure = new_figure(WIDTH if columns == 1 else 4.4 * columns, 0.9 + 2.6 * rows, fixed=True)
-    axes = figure.subplots(rows, columns, squeeze=False, sharex=True)
     top = 0.2 + 0.2 * (title.count("\n") + 1) + 0.2
-    fixed_layout(figure, rows, columns, left=0.8, right=0.2, top=top, gap=0.4, column_gap=0.85)
-    for ax, (panel_title, lines) in zip(axes.flat, panels.items(), strict=False):
+
+    def make() -> Figure:
+        figure = new_figure(WIDTH if columns == 1 else 4.4 * columns, 0.9 + 2.6 * rows, fixed=True)
+        axes = figure.subplots(rows, columns, squeeze=False, sharex=True)
+        fixed_layout(figure, rows, columns, left=0.8, right=0.2, top=top, gap=0.4, column_gap=0.85)
+        for ax in axes[-1]:
+            ax.set_xlabel(TIME_LABEL)
+        for ax in list(axes.flat)[len(panels) :]:
+            ax.set_visible(False)
+        return figure
+
+    figure = reused(("vstar", rows, columns, len(panels), top), make)
+    for ax, (panel_title, lines) in zip(figure.axes, panels.items(), strict=False):
         _vstar_panel(ax, lines)
         ax.set_title(panel_title, loc="left", y=TITLE_Y)
-    for ax in axes[-1]:
-        ax.set_xlabel(TIME_LABEL)
-    for ax in list(axes.flat)[len(panels) :]:
-        ax.set_visible(False)
     figure.suptitle(title)
     return figure
 
@@ -458,9 +471,15 @@ def case_vstar_figure(record: CaseRecord) -> Figure:
 def xy_figure(record: CaseRecord, title: str | None = None) -> Figure:
     """The path seen from above: the flown (x, y) against the reference's, equal scales, the start
     and the end marked."""
-    figure = new_figure(6.2, 5.6, fixed=True)
-    ax = figure.add_subplot()
-    fixed_layout(figure, 1, left=0.85, right=0.3, top=0.6, bottom=0.55)
+
+    def make() -> Figure:
+        figure = new_figure(6.2, 5.6, fixed=True)
+        figure.add_subplot()
+        fixed_layout(figure, 1, left=0.85, right=0.3, top=0.6, bottom=0.55)
+        return figure
+
+    figure = reused(("xy",), make)
+    (ax,) = figure.axes
     position, reference = record.trajectory.outputs[:, :2], record.trajectory.reference[:, :2]
     ax.plot(*reference.T, label="reference", zorder=4, **REFERENCE)
     ax.plot(*position.T, label=case_label(record) + _diverged_note(record), color=SERIES_COLORS[0])

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import functools
 from collections import OrderedDict
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -21,7 +22,6 @@ FORMATS = ("png", "svg", "pdf")
 
 #: rc settings applied while a figure is built and saved.
 RC = {
-    "figure.constrained_layout.use": True,
     "figure.facecolor": "white",
     "savefig.dpi": 150,
     "font.size": 9.5,
@@ -79,7 +79,8 @@ def apply() -> None:
 
 
 def restore() -> None:
-    """Undo ``apply``."""
+    """Undo ``apply``; drop the figures kept for reuse (``reused``)."""
+    _REUSED.clear()
     if _APPLIED:
         _APPLIED.pop().__exit__(None, None, None)
 
@@ -126,10 +127,63 @@ class SharedRendererCanvas(FigureCanvasAgg):
 
 def new_figure(width: float, height: float, fixed: bool = False) -> Figure:
     """A figure of ``width`` x ``height`` inches on an Agg canvas (``SharedRendererCanvas``);
-    constrained layout, or none when ``fixed`` (the caller places its axes with ``fixed_layout``)."""
-    figure = Figure(figsize=(width, height), layout="none" if fixed else None)
+    constrained layout, or none when ``fixed`` (the caller places its axes with ``fixed_layout``).
+    The layout is set here, not by an rc value: saving resets a figure's layout engine to the rc
+    default, which would turn a reused fixed figure (``reused``) into a constrained one."""
+    figure = Figure(figsize=(width, height), layout="none" if fixed else "constrained")
     SharedRendererCanvas(figure)
     return figure
+
+
+#: Figures kept for reuse during a plot run (``reused``), the least recently used dropped first.
+FIGURES_KEPT = 12
+_REUSED: OrderedDict[tuple, Figure] = OrderedDict()
+
+
+def reused(key: tuple, make: Callable[[], Figure]) -> Figure:
+    """During a plot run (between ``apply`` and ``restore``): the figure ``make`` built for ``key``
+    before, emptied (``empty``), or a new one; otherwise always a new one (``make()``).
+
+    ``key`` must name everything ``make`` depends on (the builder and its layout arguments). New axes
+    create their ticks (five artists each) when first drawn, which was a fifth of a plot run; a reused
+    figure keeps its axes and ticks. A figure returned during a plot run is therefore only valid until
+    the next figure of the same ``key`` is built: save it first (the plot workers do).
+    """
+    if not _APPLIED:
+        return make()
+    figure = _REUSED.pop(key, None)
+    if figure is None:
+        figure = make()
+    else:
+        empty(figure)
+    _REUSED[key] = figure
+    while len(_REUSED) > FIGURES_KEPT:
+        _REUSED.popitem(last=False)
+    return figure
+
+
+def empty(figure: Figure) -> None:
+    """Remove what a builder drew on ``figure`` (lines, patches, collections, texts, legends, titles)
+    and let every axes autoscale again to what is drawn next; the axes, their layout, labels, scales and
+    ticks stay."""
+    for artist in [*figure.legends, *figure.texts]:  # texts: the suptitle too
+        artist.remove()
+    for ax in figure.axes:
+        legend = ax.get_legend()
+        for artist in [
+            *ax.lines,
+            *ax.patches,
+            *ax.collections,
+            *ax.texts,
+            *ax.images,
+            *([legend] if legend else []),
+        ]:
+            artist.remove()
+        for loc in ("left", "center", "right"):
+            if ax.get_title(loc):
+                ax.set_title("", loc=loc)
+        ax.relim()
+        ax.set_autoscale_on(True)
 
 
 def fixed_layout(
