@@ -221,22 +221,17 @@ def _no_warm_start(k: int) -> None:
 
 
 def qp_vectors_function(qp: CondensedQP, maps: StepMaps) -> StepVectors:
-    """(k, x) -> (Mu_0 x (4,), g, l, u) of step k's QP at state x (the box, if any, is constant:
-    +-box_bound): g = Gx x + Gr X_ref (eq. 4.8), l = lo0 - L x, u = hi0 - L x; Mu_0 x is u_0's share
-    of the state (u_0 = Mu_0 x + Nu_0 z). One BLAS product y = [Mu_0; Gx; L] x + [0; Gr X_ref; 0]
-    for all (new arrays each step: a backend may keep them). BLAS sums each row as in a product of
-    its block alone when the blocks start at multiples of 4 rows (4 and n = 4N rows before L),
-    so the vectors have the bits of one product per block."""
-    n_u, n = N_INPUTS, qp.hessian.shape[0]
-    rows_t = np.vstack([qp.mu[:n_u], qp.grad_x, qp.bound_x]).T
-    offsets = np.zeros((len(maps.gradient_offsets), n_u + n + len(qp.bound_x)))
-    offsets[:, n_u : n_u + n] = maps.gradient_offsets
-    lower0, upper0, end = qp.lower0, qp.upper0, n_u + n
+    """(k, x) -> (Mu_0 x (4,), g (n,), l (m,), u (m,)) of step k's QP at state x: views of
+    q_k = qp_x x + qp_offsets[k] (``StepMaps``), one BLAS product and one axpy (a new array each
+    step: a backend may keep the views)."""
+    qp_x, qp_offsets = maps.qp_x, maps.qp_offsets
+    n_u, n, m = N_INPUTS, qp.hessian.shape[0], len(qp.bound_x)
+    upper_at, lower_at = n_u + n, n_u + n + m
 
     def vectors(k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        y = _dgemv(1.0, rows_t, x, 1.0, offsets[k], trans=1)
-        rows = y[end:]  # L x
-        return y[:n_u], y[n_u:end], np.subtract(lower0, rows), np.subtract(upper0, rows)
+        q = _dgemv(1.0, qp_x, x)
+        _daxpy(qp_offsets[k], q)
+        return q[:n_u], q[n_u:upper_at], q[lower_at:], q[upper_at:lower_at]
 
     return vectors
 

@@ -8,7 +8,10 @@ step (the preview is known at ``start``):
     y_k = maps_x x_k + offsets[k]        rows [u_0 (4) | every constraint row / its bound (m')] at
                                          the unconstrained minimiser (m' includes the plain
                                          condensing's box rows)
-    g_k = grad_x x_k + gradient_offsets[k]                (eq. 4.8; the QP's vectors, QP steps only)
+    q_k = qp_x x_k + qp_offsets[k]       the QP's vectors (QP steps only): [Mu_0 x (4) | g (n) |
+                                         u (m) | l (m)], g = Gx x + Gr X_ref (eq. 4.8),
+                                         u = hi0 - L x, l = lo0 - L x (the box, if any, is
+                                         constant: +-box_bound); u_0 = Mu_0 x + Nu_0 z
     z*_k = unc_x x_k + minimiser_offsets[k]               (the unconstrained minimiser)
     V(z*_k) = ||value_x x_k + value_offsets[k]||^2        (V*, SPEC section 2)
 """
@@ -31,14 +34,16 @@ ACTIVE_TOLERANCE = 1e-7
 
 @dataclass(frozen=True)
 class StepMaps:
-    """The per-case maps of the module docstring. maps_x (4 + m', 12) Fortran order (BLAS takes it
-    without a copy), offsets (K, 4 + m'); thresholds (m',): |row / bound| at or above which a row
-    counts as active; first_threshold: their minimum; gradient_offsets (K, n), minimiser_offsets
-    (K, n), value_offsets (K, p); windows (K, N r): X_ref of each step; references (K, 12): x_ref(t_k)
-    (for the stage costs); n_rows = m'."""
+    """The per-case maps of the module docstring. maps_x (4 + m', 12) and qp_x (4 + n + 2m, 12)
+    Fortran order (BLAS takes them without a copy), offsets (K, 4 + m'), qp_offsets (K, 4 + n + 2m);
+    thresholds (m',): |row / bound| at or above which a row counts as active; first_threshold:
+    their minimum; gradient_offsets (K, n), minimiser_offsets (K, n), value_offsets (K, p); windows
+    (K, N r): X_ref of each step; references (K, 12): x_ref(t_k) (for the stage costs); n_rows = m'."""
 
     maps_x: np.ndarray
     offsets: np.ndarray
+    qp_x: np.ndarray
+    qp_offsets: np.ndarray
     thresholds: np.ndarray
     first_threshold: float
     gradient_offsets: np.ndarray
@@ -66,12 +71,17 @@ class StepMaps:
             rows_r.append(qp.unc_ref / qp.box_bound[:, None])
             thresholds.append(1.0 - ACTIVE_TOLERANCE * np.maximum(1.0, qp.box_bound) / qp.box_bound)
         thresholds = np.concatenate(thresholds)
+        gradient_offsets = windows @ qp.grad_ref.T
+        qp_offsets = [np.zeros((len(windows), n_u)), gradient_offsets]
+        qp_offsets += [np.broadcast_to(bound, (len(windows), len(bound))) for bound in (qp.upper0, qp.lower0)]
         return cls(
             maps_x=np.asfortranarray(np.vstack([u0_x, *rows_x])),
             offsets=windows @ np.vstack([u0_r, *rows_r]).T,
+            qp_x=np.asfortranarray(np.vstack([qp.mu[:n_u], qp.grad_x, -qp.bound_x, -qp.bound_x])),
+            qp_offsets=np.hstack(qp_offsets),
             thresholds=thresholds,
             first_threshold=float(thresholds.min(initial=1.0)),
-            gradient_offsets=windows @ qp.grad_ref.T,
+            gradient_offsets=gradient_offsets,
             minimiser_offsets=windows @ qp.unc_ref.T,
             value_offsets=windows @ qp.value_ref.T,
             windows=windows,
