@@ -33,7 +33,6 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
-    Metadata,
     MetadataIndex,
     Schema,
     Statistics,
@@ -119,10 +118,11 @@ def mcap_bytes(
     out.write(MAGIC)
     out.record(Header(profile="", library=library))
     chunk_indexes = [out.chunk(part) for part in _chunks(ids, times, sequences, payloads, layout, chunk_size)]
-    metadata_indexes = [
-        MetadataIndex(out.tell(), out.record(Metadata(name, dict(record))), name)
-        for name, record in metadata.items()
-    ]
+    metadata_indexes = []
+    for name, record in metadata.items():
+        offset = out.tell()
+        out.write(_metadata_record(name, record))
+        metadata_indexes.append(MetadataIndex(offset, out.tell() - offset, name))
     out.record(DataEnd(out.data_crc))
     counts = np.bincount(ids, minlength=len(channels) + 1)
     statistics = Statistics(
@@ -290,6 +290,18 @@ class _Output:
 
     def getvalue(self) -> bytes:
         return b"".join(self._parts)
+
+
+def _metadata_record(name: str, record: dict[str, str]) -> bytes:
+    """A Metadata record: its name, then its str -> str map (each string length-prefixed, UTF-8)."""
+    entries = b"".join(_string(text) for pair in record.items() for text in pair)
+    body = _string(name) + struct.pack("<I", len(entries)) + entries
+    return struct.pack("<BQ", Opcode.METADATA, len(body)) + body
+
+
+def _string(text: str) -> bytes:
+    data = text.encode()
+    return struct.pack("<I", len(data)) + data
 
 
 def _compressor() -> zstandard.ZstdCompressor:

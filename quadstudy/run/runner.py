@@ -41,7 +41,7 @@ from quadstudy.results.versions import package_versions
 from quadstudy.run import executors
 from quadstudy.run.simulate import simulate
 from quadstudy.run.stop import RunStopped, Terminated
-from quadstudy.study.case import CaseSpec
+from quadstudy.study.case import CaseSpec, definition_hash
 from quadstudy.study.definition import Study
 
 #: The MCAP metadata record that lets ``resume`` reuse a log: case_hash, summary_row (JSON).
@@ -139,10 +139,9 @@ def compute_case(case: CaseSpec) -> CaseResult:
 
 def _result(case: CaseSpec, trajectory: Trajectory) -> CaseResult:
     row_text = row_to_json(_summary(case, trajectory))
-    record = {"case_hash": case.content_hash(), "summary_row": row_text}
-    log = encode_case_log(
-        trajectory, case.definition(), package_versions(), extra_metadata={RUN_RECORD: record}
-    )
+    definition = case.definition()
+    record = {"case_hash": definition_hash(definition), "summary_row": row_text}
+    log = encode_case_log(trajectory, definition, package_versions(), extra_metadata={RUN_RECORD: record})
     return CaseResult(_outcome(case, trajectory.status, trajectory.message, row_from_json(row_text)), log)
 
 

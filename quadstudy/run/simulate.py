@@ -63,7 +63,8 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     augmented = np.concatenate([x0, controller.initial_controller_state()])
     measured = None if noise is None else np.zeros((samples, N_STATES))
     reached, status, message = samples, "ok", ""
-    reference_positions = case.reference.outputs(times)[:, :3]
+    reference = case.reference.outputs(times)
+    reference_positions = reference[:, :3]
     position_limit, divergence_limit = case.position_limit, case.divergence_limit
     within = not _lost(x0[:3], reference_positions[0], position_limit)  # lost only after being within
     bad = _divergence(x0, divergence_limit)
@@ -100,7 +101,7 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
         within = within or not error
     controller.finish()
     trajectory = _trajectory(
-        times, states, inputs, forces, measured, log, solve_time, case, reached, status, message
+        times, states, inputs, forces, measured, log, solve_time, reference, reached, status, message
     )
     if status == "ok" and not _error_is_finite(trajectory):  # an RMSE of inf is no result
         trajectory.status = "failed"
@@ -148,12 +149,14 @@ def _lost(position: np.ndarray, reference: np.ndarray, limit: float | None) -> s
     return f"position error {error:.3g} m > tracking_limit {limit:g} m"
 
 
-def _trajectory(times, states, inputs, forces, measured, log, solve_time, case, reached, status, message):
+def _trajectory(
+    times, states, inputs, forces, measured, log, solve_time, reference, reached, status, message
+):
     keep = slice(0, reached)
     return Trajectory(
         time=times[keep],
         state=states[keep],
-        reference=case.reference.outputs(times)[keep],
+        reference=reference[keep],
         input=inputs[keep],
         disturbance=forces[keep],
         measurement=None if measured is None else measured[keep],

@@ -129,6 +129,12 @@ def reference_shortfall(
     return shortfall(need, vehicle.mass, vehicle.gravity, input_bound, angles)
 
 
+def definition_hash(definition: dict) -> str:
+    """``CaseSpec.content_hash`` of the case whose ``definition()`` this is."""
+    text = json.dumps(definition, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 #: ``reference_shortfall`` once per process for each combination of its (frozen, hashable) inputs: the
 #: cases of a sweep share a few references and vehicles.
 _shared_shortfall = functools.lru_cache(maxsize=256)(reference_shortfall)
@@ -190,5 +196,4 @@ class CaseSpec(CaseSettings):
     def content_hash(self) -> str:
         """SHA-256 of the resolved definition (canonical JSON): equal hashes, equal cases. ``run
         --resume`` reuses a log only when its recorded hash equals this."""
-        text = json.dumps(self.definition(), sort_keys=True, separators=(",", ":"), allow_nan=False)
-        return hashlib.sha256(text.encode()).hexdigest()
+        return definition_hash(self.definition())
