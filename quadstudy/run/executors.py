@@ -9,7 +9,8 @@ results are consumed (written) as they come.
 - ``inline``: one item after the other in this process (``--jobs 1``), BLAS on one thread meanwhile
   (``single_threaded_blas``).
 - ``processes``: a ``concurrent.futures.ProcessPoolExecutor`` of ``jobs`` spawned workers (spawn: no
-  solver state or threads are inherited through fork; each worker builds its own solver objects).
+  solver state or threads are inherited through fork; each worker builds its own solver objects),
+  sent up to ``MAX_CHUNK`` items per task (the window counts tasks).
   Workers run BLAS on one thread (unless the environment says otherwise): the matrices are small,
   and several processes each spinning a BLAS thread pool on the same cores run slower than one
   process (docs/measurements.md, "Threads").
@@ -23,6 +24,7 @@ results are consumed (written) as they come.
 
 from __future__ import annotations
 
+import functools
 import logging
 import multiprocessing
 import os
@@ -44,6 +46,8 @@ CONNECT_TIMEOUT = 10.0
 HANDSHAKE_MARGIN = 2.0
 #: How often a worker process checks that the main process is still there (s).
 PARENT_POLL_SECONDS = 0.5
+#: The most items a worker process gets per task (``chunk_size``).
+MAX_CHUNK = 16
 #: How long an interrupted run waits for a worker to end on SIGTERM before it kills it (s).
 WORKER_GRACE_SECONDS = 5.0
 
@@ -104,13 +108,15 @@ def _exit_with_parent(parent: int) -> None:
 
 
 def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int, Any]]:
-    """Run ``function`` over ``items`` in ``jobs`` worker processes (see the module docstring)."""
+    """Run ``function`` over ``items`` in ``jobs`` worker processes (see the module docstring), a few
+    items per task (``chunk_size``)."""
 
     def new_pool() -> ProcessPoolExecutor:
         return ProcessPoolExecutor(
             max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker
         )
 
+    task, size = functools.partial(_run_chunk, function), chunk_size(len(items), jobs)
     window, pending, cursor = 2 * jobs, {}, 0
     pool = new_pool()
     stopped = True
@@ -118,20 +124,21 @@ def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int,
         while cursor < len(items) or pending:
             broken = False
             while cursor < len(items) and len(pending) < window:
+                indexes = range(cursor, min(cursor + size, len(items)))
                 try:
-                    pending[pool.submit(function, items[cursor])] = cursor
-                except BrokenProcessPool:  # a worker died since the last wait: this item was not sent
+                    pending[pool.submit(task, [items[i] for i in indexes])] = indexes
+                except BrokenProcessPool:  # a worker died since the last wait: these items were not sent
                     broken = True
                     break
-                cursor += 1
+                cursor = indexes[-1] + 1
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
-                index, outcome = pending.pop(future), _outcome(future)
+                indexes, outcome = pending.pop(future), _outcome(future)
                 broken |= isinstance(outcome, WorkerDied)
-                yield index, outcome
+                yield from _per_item(indexes, outcome)
             if broken:  # the pool is gone: what it finished counts, the rest in flight is lost
                 for future in wait(pending).done:
-                    yield pending[future], _outcome(future)
+                    yield from _per_item(pending[future], _outcome(future))
                 pending.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
                 pool = new_pool()
@@ -140,6 +147,33 @@ def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int,
         if stopped:  # interrupted: what is in flight will not be read, end it now
             _end_workers(pool)
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def chunk_size(items: int, jobs: int) -> int:
+    """Items per task: up to ``MAX_CHUNK``, so that a task's cost in the pool (pickling, two queues,
+    a future: ~0.5 ms of CPU for a case) is shared, and at least 8 tasks per worker (one item each
+    for a small study), so that the work stays spread and an interrupt finds little in flight."""
+    return max(1, min(MAX_CHUNK, items // (8 * jobs)))
+
+
+def _run_chunk(function: Callable, items: list) -> list:
+    """``function`` of each item in a worker: its value, or the exception it raised."""
+    results = []
+    for item in items:
+        try:
+            results.append(function(item))
+        except Exception as error:
+            results.append(error)
+    return results
+
+
+def _per_item(indexes: range, outcome: Any) -> Iterator[tuple[int, Any]]:
+    """(index, result) of each item of a task: its own value, or the task's failure for all."""
+    if isinstance(outcome, list):
+        yield from zip(indexes, outcome, strict=True)
+    else:
+        for index in indexes:
+            yield index, outcome
 
 
 def _end_workers(pool: ProcessPoolExecutor) -> None:
