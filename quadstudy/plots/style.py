@@ -8,14 +8,17 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import io
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.figure import Figure
 
+from quadstudy.plots.png import png_bytes
 from quadstudy.results.atomic import atomic_file
 
 FORMATS = ("png", "svg", "pdf")
@@ -214,17 +217,33 @@ def fixed_layout(
     )
 
 
-#: zlib level of PNG files: 1 encodes several times faster than Pillow's default 6, files ~1.3x larger.
+#: zlib level of PNG files: 1 encodes several times faster than the default 6, files ~1.1x larger.
 PNG_COMPRESS_LEVEL = 1
 
 
 def save(figure: Figure, path: Path) -> Path:
-    """Write the figure; the format is the file suffix. Dates are left out of SVG and PDF files so
-    the same logs give the same bytes."""
+    """Write the figure; the format is the file suffix. PNG: the Agg pixels at ``savefig.dpi``
+    encoded by ``png.png_bytes``. Dates are left out of SVG and PDF files so the same logs give the
+    same bytes."""
     fmt = path.suffix.lstrip(".")
-    metadata = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}.get(fmt)
-    extra = {"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}} if fmt == "png" else {}
     path.parent.mkdir(parents=True, exist_ok=True)
-    with _styling(), atomic_file(path) as stream:
-        figure.savefig(stream, format=fmt, metadata=metadata, **extra)
+    with _styling():
+        if fmt == "png":
+            data = _png(figure)
+            with atomic_file(path) as stream:
+                stream.write(data)
+        else:
+            metadata = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}[fmt]
+            with atomic_file(path) as stream:
+                figure.savefig(stream, format=fmt, metadata=metadata)
     return path
+
+
+def _png(figure: Figure) -> bytes:
+    """The figure drawn at ``savefig.dpi`` as PNG bytes (``savefig`` to raw RGBA, then encoded)."""
+    dpi = matplotlib.rcParams["savefig.dpi"]
+    raw = io.BytesIO()
+    figure.savefig(raw, format="rgba", dpi=dpi)
+    renderer = figure.canvas.renderer  # the one the pixels were drawn with
+    pixels = np.frombuffer(raw.getbuffer(), np.uint8).reshape(int(renderer.height), int(renderer.width), 4)
+    return png_bytes(pixels, dpi, PNG_COMPRESS_LEVEL)

@@ -1,0 +1,32 @@
+"""The figures' PNG writer: files any PNG reader decodes to the same pixels, with their resolution."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+
+PIL = pytest.importorskip("PIL.Image")
+
+from quadstudy.plots.png import png_bytes  # noqa: E402
+
+
+def decoded(data: bytes):
+    image = PIL.open(io.BytesIO(data))
+    image.load()  # checks every chunk's CRC and the deflate stream
+    return image
+
+
+@pytest.mark.parametrize("alpha", [255, 128])
+def test_png_bytes_decode_to_the_pixels(alpha):
+    rng = np.random.default_rng(7)
+    rgba = rng.integers(0, 256, size=(37, 53, 4), dtype=np.uint8)
+    rgba[..., 3] = 255
+    rgba[5, 7, 3] = alpha
+    image = decoded(png_bytes(rgba, 150, 1))
+    assert image.mode == ("RGB" if alpha == 255 else "RGBA")
+    assert image.size == (53, 37)
+    assert image.info["dpi"] == pytest.approx((150, 150), abs=0.02)  # stored as whole pixels per metre
+    channels = 3 if alpha == 255 else 4
+    np.testing.assert_array_equal(np.asarray(image), rgba[..., :channels])
