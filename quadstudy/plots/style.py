@@ -217,7 +217,7 @@ def fixed_layout(
     )
 
 
-#: zlib level of PNG files: 1 encodes several times faster than the default 6, files ~1.1x larger.
+#: Deflate level of PNG files (``png.png_bytes``): 1, several times faster than zlib's default 6.
 PNG_COMPRESS_LEVEL = 1
 
 
