@@ -56,6 +56,30 @@ def test_warm_workspace_follows_new_vectors(backend):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("box", [True, False])
+def test_a_bound_solve_reads_its_arrays_in_place_as_solve_does(backend, box):
+    """``bind``: vectors written into the bound arrays between calls give ``solve``'s answers on them
+    (DAQP's lean closure passes only g and the upper bounds after its first call: the lower bounds
+    it reads in place must be the new ones), also after a ``solve`` on other arrays in between."""
+    structure, first = random_qp(0, box=box)
+    arrays = [None if vector is None else vector.copy() for vector in first]
+    bound, at_lower = make_backend(backend, structure), 0
+    solve = bound.bind(*arrays)
+    for seed in (1, 2, 3):
+        _, vectors = random_qp(seed, box=box)
+        for array, vector in zip(arrays[:3], vectors[:3], strict=True):
+            array[:] = vector
+        if seed == 3:  # ``solve`` on other arrays since the last bound call
+            bound.solve(*random_qp(4, box=box)[1])
+        z, status, iterations, duals = solve(None)
+        expected = make_backend("proxsuite", structure).solve(*arrays)
+        assert status in USABLE and iterations >= 0 and duals is not None
+        np.testing.assert_allclose(z, expected.z, atol=1e-7, rtol=0)
+        at_lower += int(np.count_nonzero(expected.duals < 0))
+    assert at_lower > 0  # some lower bound binds: a stale one would move the answer
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_infeasible_qp_is_not_usable(backend):
     hessian = np.eye(2)
     constraints = np.array([[1.0, 0.0], [1.0, 0.0]])

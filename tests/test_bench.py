@@ -6,6 +6,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
+from quadstudy.backends.base import QPStructure
 from quadstudy.cli import app
 from quadstudy.run.bench import ROW_KEYS, TIME_KEYS, format_table, run_one, run_repeated
 
@@ -102,30 +103,31 @@ def test_trajectory_rows_time_the_trajectory_mpc_on_the_nonlinear_plant():
 
 
 @pytest.mark.parametrize("backend", ["daqp", "proxsuite"])
-def test_replay_rebuilds_the_qps_the_run_solved(backend):
+def test_replay_rebuilds_the_qps_the_run_solved(backend, monkeypatch):
     """The raw replay's QPs, rebuilt from the logged states, are the run's to the bit; the raw solver
     solves them (no error on any)."""
     import numpy as np
 
+    from quadstudy.backends import make_backend
     from quadstudy.run.bench import bench_case
     from quadstudy.run.replay import raw_solve_times
     from quadstudy.run.simulate import simulate
 
     case = bench_case(backend, 5, 30, 2.0)
     controller, seen = case.controller.build(), []
-    start = controller.start
+    backend_class = type(make_backend(backend, QPStructure(np.eye(1), np.ones((1, 1)), False)))
+    bind = backend_class.bind
 
-    def spying_start(*args):
-        start(*args)
-        solve = controller.backend.solve
+    def spying_bind(self, g, lower, upper, lb, ub):  # the step's vectors, as the backend reads them
+        solve = bind(self, g, lower, upper, lb, ub)
 
-        def spy(g, lower, upper, *rest, **options):
+        def spy(warm_start):
             seen.append((g.copy(), lower.copy(), upper.copy()))
-            return solve(g, lower, upper, *rest, **options)
+            return solve(warm_start)
 
-        controller.backend.solve = spy
+        return spy
 
-    controller.start = spying_start
+    monkeypatch.setattr(backend_class, "bind", spying_bind)
     trajectory = simulate(case, controller)
     steps = np.flatnonzero(trajectory.qp_solved)
     assert len(steps) == len(seen) > 5

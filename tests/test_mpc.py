@@ -274,3 +274,14 @@ def test_sparse_formulation_needs_proxsuite(make_case):
             reference={"kind": "hover"},
             controller={"kind": "mpc", "backend": "daqp", "formulation": "sparse"},
         )
+
+
+@pytest.mark.parametrize("condensing", ["prestabilized", "plain"])
+def test_the_first_input_is_the_first_variables_plus_mu_0_x(make_case, condensing):
+    """Nu_0 = [I 0] exactly (u_0 = -K x_k + v_0), which the QP step's u_0 = Mu_0 x + z[:4] rests on."""
+    case = make_case(controller={"kind": "mpc", "horizon": 6, "condensing": condensing})
+    controller = case.controller.build()
+    _, model = case_models(case)
+    controller.start(model, case.reference, 0.2 * np.arange(case.samples), StepLog.empty(case.samples), None)
+    nu = controller.qp.nu
+    np.testing.assert_array_equal(nu[:4], np.eye(4, nu.shape[1]))

@@ -11,11 +11,17 @@ the vectors ``g, l, u, lb, ub`` change (``solve``). Backends never rebuild what 
 vectors. ``solve`` may get a warm start (a primal guess and, when known, row multipliers: the
 previous plan shifted by the controller): the pair (z, multipliers), as a tuple or as a
 ``WarmStart``, which shifts each on first access; a backend that cannot use one ignores it.
+
+A controller that solves every step with vectors of the same arrays, written in place, binds them
+once (``bind``): the closure it gets back solves one step and returns a ``Solution`` tuple, with no
+``QPResult`` and no look-ups per step (a backend may override it with its own lean closure, as DAQP
+does; by default it calls ``solve``).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,6 +72,17 @@ class QPResult:
     status: str
     iterations: int
     duals: np.ndarray | None = None
+
+    def solution(self) -> Solution:
+        """This answer as a ``Solution`` tuple (what a ``BoundSolve`` returns)."""
+        return self.z, self.status, self.iterations, self.duals
+
+
+#: One step's answer from a ``BoundSolve``: (z (n,), status, iterations, row multipliers (m,) or None),
+#: as the fields of ``QPResult``.
+Solution = tuple[np.ndarray, str, int, "np.ndarray | None"]
+#: (warm start or None) -> the ``Solution`` of the QP whose vectors are in the arrays given to ``bind``.
+BoundSolve = Callable[["WarmStart | None"], Solution]
 
 
 class WarmStart:
@@ -147,6 +164,16 @@ class Backend(ABC):
         """Solve with new vectors (shapes (n,), (m,), (m,), (n,), (n,)); lb/ub are None without box.
         warm_start: (z (n,), row multipliers (m,) or None) to start from (a tuple or a ``WarmStart``),
         or None."""
+
+    def bind(self, g, lower, upper, lb, ub) -> BoundSolve:
+        """The per-step form of ``solve`` for vectors that live in these arrays (shapes as in
+        ``solve``): the caller writes each step's values into them in place, then calls the result
+        with the step's warm start. This default calls ``solve`` on them (looked up per call)."""
+
+        def solve(warm_start: WarmStart | None) -> Solution:
+            return self.solve(g, lower, upper, lb, ub, warm_start=warm_start).solution()
+
+        return solve
 
     @property
     def reads_warm_start(self) -> bool:

@@ -7,6 +7,12 @@ controller falls back.
 One ``daqp.Model`` workspace per case: ``setup`` factorises H once, each solve only updates
 ``f`` and the bounds. DAQP takes the box of the plain condensing as its simple bounds (the first n
 entries of the bound vectors).
+
+``bind`` (the per-step form, ``Backend.bind``): without a box and with ``previous`` warm starts, a
+closure over the model's own ``update`` and ``solve``, with no ``QPResult``. DAQP's ``update``
+keeps pointers to the arrays it gets (no copy) and rebuilds its bound terms from both whenever one
+is passed, so once it holds the caller's ``lower`` array, each step passes only ``f`` and the upper
+bounds: the lower ones are read in place.
 """
 
 from __future__ import annotations
@@ -21,8 +27,10 @@ from quadstudy.backends.base import (
     SOLVER_ERROR,
     Backend,
     BackendError,
+    BoundSolve,
     QPResult,
     QPStructure,
+    Solution,
     WarmStart,
 )
 
@@ -68,6 +76,7 @@ class DaqpBackend(Backend):
         self._signs, self._signed_plan = np.zeros(m + 1, dtype=np.int32), None
         self._shift, self._shift_maps = None, {}  # the warm starts' one-stage shift; shifts -> index
         self._model = daqp.Model()
+        self._held_lower = None  # the lower-bound array DAQP points to (``bind``)
         known = self._model.settings
         unknown = set(self.settings) - set(known)
         if unknown:
@@ -89,7 +98,7 @@ class DaqpBackend(Backend):
             low[:simple], high[:simple], low[simple:], high[simple:] = lb, ub, lower, upper
         else:  # DAQP keeps a pointer to the arrays (until the next update), no copy
             low, high = lower, upper
-        model = self._model
+        model, self._held_lower = self._model, low
         try:
             if self.warm_start == "shifted":
                 model.update(None, g, None, high, low, self._warm_sense(warm_start))
@@ -101,6 +110,27 @@ class DaqpBackend(Backend):
         status = STATUS_MAP.get(flag, SOLVER_ERROR)
         duals = (info["lam"][simple:] if simple else info["lam"]) if status == OPTIMAL else None
         return QPResult(z, status, info["iterations"], duals)
+
+    def bind(self, g, lower, upper, lb, ub) -> BoundSolve:
+        if self._simple or self.warm_start == "shifted":  # the box's copies, the senses: ``solve``'s
+            return super().bind(g, lower, upper, lb, ub)
+        model = self._model
+        update, solve_model, status_of = model.update, model.solve, STATUS_MAP.get
+
+        def solve(warm_start: WarmStart | None) -> Solution:
+            try:
+                if self._held_lower is lower:  # DAQP reads ``lower`` where it is
+                    update(None, g, None, upper)
+                else:  # the first step, or ``solve`` handed DAQP other arrays since
+                    update(None, g, None, upper, lower)
+                    self._held_lower = lower
+                z, _, flag, info = solve_model()
+            except (RuntimeError, ValueError):
+                return np.zeros(len(g)), SOLVER_ERROR, 0, None
+            status = status_of(flag, SOLVER_ERROR)
+            return z, status, info["iterations"], info["lam"] if status == OPTIMAL else None
+
+        return solve
 
     def _warm_sense(self, warm_start) -> np.ndarray:
         """DAQP's constraint senses for a warm start: the rows with a multiplier in the shifted plan

@@ -1,15 +1,17 @@
 """The condensed-QP MPC of SPEC section 2 (paper sections 4.1-4.2), calling a QP backend by name.
 
 Per step it only evaluates vectors (``steps.py``): the unconstrained minimiser's u_0 and constraint
-rows, and when a row leaves its bounds, the QP's linear term and bounds for the backend, which
-keeps its workspace, warm-started with the last usable plan shifted (``plan.py``); without a usable
-solution, the fallback input (``fallback.py``). V* and the active rows of every step are evaluated
+rows, and when a row leaves its bounds, the QP's linear term and bounds, written in place into the
+case's arrays that the backend was bound to at ``start`` (``Backend.bind``); the backend keeps its
+workspace, warm-started with the last usable plan shifted (``plan.py``); without a usable solution,
+the fallback input (``fallback.py``). V* and the active rows of every step are evaluated
 once the case is over (``finish``): a step needs neither to find its input.
 
 The per-step path calls BLAS (scipy.linalg.blas) directly: numpy's dispatch costs as much as the
 small products themselves. ``dgemv(alpha, a.T, x, 1.0, y, trans=1)`` computes ``y + alpha (a @ x)``
 with the dot products numpy's ``a @ x`` computes (the same BLAS kernel on the same memory), so it
-gives the bits of the numpy expression (alpha = -1: ``y - a @ x``).
+gives the bits of the numpy expression (alpha = -1: ``y - a @ x``). Arguments are passed by position:
+a keyword costs f2py about 0.3 us, as much as a small product.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from scipy.linalg.blas import dgemv as _dgemv
 from scipy.linalg.blas import idamax as _idamax
 
 from quadstudy.backends import make_backend
-from quadstudy.backends.base import USABLE, QPResult, WarmStart
+from quadstudy.backends.base import USABLE, BoundSolve, Solution, WarmStart
 from quadstudy.controllers.base import ControlAction, Controller
 from quadstudy.controllers.mpc.condensing import CondensedQP, condense_problem
 from quadstudy.controllers.mpc.fallback import fallback_input
@@ -35,10 +37,8 @@ from quadstudy.controllers.specs import MPCSpec
 from quadstudy.controllers.statuses import SOFT, UNCONSTRAINED
 from quadstudy.vehicle.model import N_INPUTS, N_STATES
 
-#: (k, x, g, l, u, warm start) -> the backend's answer for step k (``MPCController._solver``).
-Solve = Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, WarmStart | None], QPResult]
-#: (k, x) -> (Mu_0 x, g, l, u) of step k's QP at state x (``qp_vectors_function``).
-StepVectors = Callable[[int, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+#: (k, x) -> None: writes step k's QP vectors at state x into the case's arrays (``qp_vectors_function``).
+WriteVectors = Callable[[int, np.ndarray], None]
 
 
 class MPCController(Controller):
@@ -52,7 +52,8 @@ class MPCController(Controller):
         self.backend = None
         self.maps: StepMaps | None = None
         self.record: CaseRecord | None = None
-        self.step_vectors: StepVectors | None = None
+        self.write_vectors: WriteVectors | None = None
+        self.vectors: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def solver_settings(self) -> dict:
@@ -75,7 +76,7 @@ class MPCController(Controller):
         )
         self.maps = StepMaps.build(qp, windows, references)
         self.record = CaseRecord(len(time), log, qp, self.maps)
-        self.step_vectors = qp_vectors_function(qp, self.maps)
+        self.write_vectors, self.vectors = qp_vectors_function(qp, self.maps)
         self.backend, solve = self._solver(problem, qp, windows)
         log.status[:] = UNCONSTRAINED  # every step is a shortcut step until it runs the QP
         self.step = self._step_function(solve)
@@ -84,26 +85,36 @@ class MPCController(Controller):
         raise RuntimeError("MPCController.step before start")
 
     def _solver(self, problem: MPCProblem, qp: CondensedQP, windows: np.ndarray):
-        """(the backend, the ``Solve`` calling it), (None, None) when the QP has no constraints."""
+        """(the backend, the ``BoundSolve`` of the case's vector arrays), (None, None) when the QP has
+        no constraints. The sparse formulation also reads the step's state and its reference
+        gradient, which ``write_vectors`` then writes too (into arrays of its own)."""
         spec = self.spec
         if qp.constraints.shape[0] == 0 and qp.box_bound is None:
             return None, None
         lb, ub = (-qp.box_bound, qp.box_bound) if qp.box_bound is not None else (None, None)
-        if spec.formulation == "sparse":
-            backend, gradient_map = sparse_backend(problem, qp, spec.solver_settings)
-            gradients = windows @ gradient_map.T  # the reference's part of the sparse QP's g, per step
-
-            def solve(k, x, g, lower, upper, warm):
-                return backend.solve_at(x, gradients[k], g, lower, upper, lb, ub, warm_start=warm)
-        else:
+        _, g, lower, upper = self.vectors
+        if spec.formulation != "sparse":
             backend = make_backend(spec.backend, qp.structure, spec.solver_settings)
+            return backend, backend.bind(g, lower, upper, lb, ub)
+        backend, gradient_map = sparse_backend(problem, qp, spec.solver_settings)
+        gradients = windows @ gradient_map.T  # the reference's part of the sparse QP's g, per step
+        state, gradient, write_condensed = (
+            np.zeros(N_STATES),
+            np.zeros(gradients.shape[1]),
+            self.write_vectors,
+        )
 
-            def solve(k, x, g, lower, upper, warm):
-                return backend.solve(g, lower, upper, lb, ub, warm_start=warm)
+        def write_vectors(k: int, x: np.ndarray) -> None:
+            write_condensed(k, x)
+            state[:], gradient[:] = x, gradients[k]
 
+        def solve(warm: WarmStart | None) -> Solution:
+            return backend.solve_at(state, gradient, g, lower, upper, lb, ub, warm_start=warm).solution()
+
+        self.write_vectors = write_vectors
         return backend, solve
 
-    def _step_function(self, solve: Solve | None):
+    def _step_function(self, solve: BoundSolve | None):
         """The per-step function: the shortcut when the unconstrained minimiser is feasible (or there
         are no constraints), else the QP step."""
         maps, record, n_u = self.maps, self.record, N_INPUTS
@@ -131,29 +142,32 @@ class MPCController(Controller):
 
         return step
 
-    def _qp_step_function(self, solve: Solve):
-        """(k, x) -> u_0 (4,) of step k through the QP, or the fallback input; records the plan."""
-        record, vectors, first_v = self.record, self.step_vectors, self.qp.nu[:N_INPUTS].T
+    def _qp_step_function(self, solve: BoundSolve):
+        """(k, x) -> u_0 (4,) of step k through the QP, or the fallback input; records the plan.
+        u_0 = Mu_0 x + Nu_0 z = Mu_0 x + z[:4]: Nu_0 = [I 0] (u_0 = -K x_k + v_0, ``condensing.py``;
+        the sum the BLAS product Nu_0 z + Mu_0 x gave, to the bit)."""
+        record, write_vectors, n_u = self.record, self.write_vectors, N_INPUTS
+        first_x, g, lower, upper = self.vectors
         variables, multipliers = record.variables, record.multipliers
         warm_start = record.warm_start if self.backend.reads_warm_start else _no_warm_start
         status, iterations, qp_solved = record.log.status, record.log.iterations, record.log.qp_solved
 
         def qp_step(k: int, x: np.ndarray) -> np.ndarray:
-            first_x, g, lower, upper = vectors(k, x)  # u_0 = Nu_0 z + Mu_0 x
-            result = solve(k, x, g, lower, upper, warm_start(k))
-            status[k] = result.status
-            iterations[k], qp_solved[k] = result.iterations, True
-            if result.status not in USABLE:
+            write_vectors(k, x)
+            z, outcome, iterations[k], duals = solve(warm_start(k))
+            status[k], qp_solved[k] = outcome, True
+            if outcome not in USABLE:
                 return self._fallback(k, x, (g, lower, upper), record.plan())
-            z = result.z
-            variables[k], multipliers[k], record.last_usable = z, result.duals, k
-            return _dgemv(1.0, first_v, z, 1.0, first_x, trans=1)
+            variables[k], multipliers[k], record.last_usable = z, duals, k
+            return first_x + z[:n_u]  # a new array: the step's u_0 is kept
 
         return qp_step
 
     def qp_vectors(self, k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(g, l, u) of step k's QP at state x, as the step computes them (``qp_vectors_function``)."""
-        return self.step_vectors(k, x)[1:]
+        """(g, l, u) of step k's QP at state x, as the step computes them (``qp_vectors_function``):
+        new arrays (the case's own are rewritten at every QP step)."""
+        self.write_vectors(k, x)
+        return tuple(vector.copy() for vector in self.vectors[1:])
 
     def _fallback(self, k: int, x: np.ndarray, vectors, plan: Plan | None) -> np.ndarray:
         """The input of step k, whose QP has no usable solution (``fallback.py``); with ``soft``, the
@@ -220,20 +234,22 @@ def _no_warm_start(k: int) -> None:
     return None
 
 
-def qp_vectors_function(qp: CondensedQP, maps: StepMaps) -> StepVectors:
-    """(k, x) -> (Mu_0 x (4,), g (n,), l (m,), u (m,)) of step k's QP at state x: views of
-    q_k = qp_x x + qp_offsets[k] (``StepMaps``), one BLAS product and one axpy (a new array each
-    step: a backend may keep the views)."""
+def qp_vectors_function(
+    qp: CondensedQP, maps: StepMaps
+) -> tuple[WriteVectors, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """(write, (Mu_0 x (4,), g (n,), l (m,), u (m,))): write(k, x) puts step k's QP vectors at state x
+    into the four arrays, views of one case array q_k = qp_x x + qp_offsets[k] (``StepMaps``), by one
+    BLAS product and one axpy in place (the backend is bound to the views once, ``Backend.bind``)."""
     qp_x, qp_offsets = maps.qp_x, maps.qp_offsets
     n_u, n, m = N_INPUTS, qp.hessian.shape[0], len(qp.bound_x)
     upper_at, lower_at = n_u + n, n_u + n + m
+    q = np.zeros(lower_at + m)
 
-    def vectors(k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        q = _dgemv(1.0, qp_x, x)
+    def write(k: int, x: np.ndarray) -> None:
+        _dgemv(1.0, qp_x, x, 0.0, q, 0, 1, 0, 1, 0, 1)  # q = qp_x x, in place (overwrite_y)
         _daxpy(qp_offsets[k], q)
-        return q[:n_u], q[n_u:upper_at], q[lower_at:], q[upper_at:lower_at]
 
-    return vectors
+    return write, (q[:n_u], q[n_u:upper_at], q[lower_at:], q[upper_at:lower_at])
 
 
 def preview_windows(
