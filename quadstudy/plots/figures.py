@@ -210,8 +210,13 @@ def _legend_bottom(labels: int, columns: int = 3) -> float:
 
 
 def _title(figure: Figure, title: str, records: list[CaseRecord]) -> None:
-    """The figure title, with the reason of any case that did not finish."""
-    reasons = [f"{r.id}: {r.trajectory.message}" for r in records if r.trajectory.status != "ok"]
+    """The figure title, with the reason of any case that did not finish (after its id when the
+    figure shows several cases; one case's figure names it in ``title``)."""
+    reasons = [
+        r.trajectory.message if len(records) == 1 else f"{r.id}: {r.trajectory.message}"
+        for r in records
+        if r.trajectory.status != "ok"
+    ]
     figure.suptitle("\n".join([title, *reasons]))
 
 
