@@ -8,10 +8,9 @@ the fallback input (``fallback.py``). V* and the active rows of every step are e
 once the case is over (``finish``): a step needs neither to find its input.
 
 The per-step path calls BLAS (scipy.linalg.blas) directly: numpy's dispatch costs as much as the
-small products themselves. ``dgemv(alpha, a.T, x, 1.0, y, trans=1)`` computes ``y + alpha (a @ x)``
-with the dot products numpy's ``a @ x`` computes (the same BLAS kernel on the same memory), so it
-gives the bits of the numpy expression (alpha = -1: ``y - a @ x``). Arguments are passed by position:
-a keyword costs f2py about 0.3 us, as much as a small product.
+small products themselves. Each product is ``dgemv`` of a Fortran-ordered map, then ``daxpy`` of the
+step's offsets; arguments are passed by position (a keyword costs f2py about 0.3 us, as much as a
+small product). u_0 of a QP step is Mu_0 x + z[:4] (Nu_0 = [I 0]).
 """
 
 from __future__ import annotations
