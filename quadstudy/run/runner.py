@@ -33,6 +33,7 @@ from quadstudy.analysis.summary import row_from_json, row_to_json, summarize
 from quadstudy.results.atomic import OutputError, write_atomic
 from quadstudy.results.check import DamagedLog, check_log
 from quadstudy.results.commit import LogBatch
+from quadstudy.results.csvtext import csv_text
 from quadstudy.results.folder import prepare_study_folder
 from quadstudy.results.layout import SUMMARY_FILE, log_path
 from quadstudy.results.mcaplog import case_log, encode_case_log, to_trajectory
@@ -324,13 +325,9 @@ def _dask_client(options: RunOptions):
 
 
 def summary_text(rows: Iterable[dict]) -> str:
-    """The summary table as CSV text (one row per case, in the order given)."""
-    import pandas as pd
-
-    frame = pd.DataFrame(list(rows))
-    if "horizon" in frame:
-        frame["horizon"] = frame["horizon"].astype("Int64")  # integers with gaps (PID rows)
-    return frame.to_csv(index=False)
+    """The summary table as CSV text (one row per case, in the order given; the horizon as integers
+    with gaps for PID rows), as pandas writes it (``results.csvtext``)."""
+    return csv_text(rows, integer_columns=("horizon",))
 
 
 def write_summary(path: Path, rows: Iterable[dict]) -> None:
