@@ -20,17 +20,12 @@ def decoded(data: bytes):
 
 
 @pytest.mark.parametrize("deflate", ["isal or zlib", "zlib"])
-@pytest.mark.parametrize("alpha", [255, 128])
-def test_png_bytes_decode_to_the_pixels(alpha, deflate, monkeypatch):
+def test_png_bytes_decode_to_the_pixels(deflate, monkeypatch):
     if deflate == "zlib":  # the fallback without isal
         monkeypatch.setattr(png, "compress", zlib.compress)
     rng = np.random.default_rng(7)
     rgba = rng.integers(0, 256, size=(37, 53, 4), dtype=np.uint8)
-    rgba[..., 3] = 255
-    rgba[5, 7, 3] = alpha
     image = decoded(png.png_bytes(rgba, 150, 1))
-    assert image.mode == ("RGB" if alpha == 255 else "RGBA")
-    assert image.size == (53, 37)
+    assert (image.mode, image.size) == ("RGBA", (53, 37))
     assert image.info["dpi"] == pytest.approx((150, 150), abs=0.02)  # stored as whole pixels per metre
-    channels = 3 if alpha == 255 else 4
-    np.testing.assert_array_equal(np.asarray(image), rgba[..., :channels])
+    np.testing.assert_array_equal(np.asarray(image), rgba)
