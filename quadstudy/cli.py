@@ -369,6 +369,9 @@ def report(
         metavar="AXIS=A,B",
         help="Per study: (B - A) / |A| of every metric, e.g. controller=pid,mpc.",
     ),
+    jobs: int = typer.Option(
+        1, "--jobs", "-j", min=1, help="--format html: worker processes drawing the page's figures."
+    ),
 ) -> None:
     """The paper's Tables 1-4 beside ours, disturbance and stability summaries, and every study's own
     table, from run's results (no simulation). With --pivot or --compare: only those tables."""
@@ -388,7 +391,7 @@ def report(
 
         check_output_file(out, "--out")
     reports = build_report(results, TableRequest(pivot, metric, stat, compare))
-    text = _html_page(reports, results) if format == "html" else render(reports, format)
+    text = _html_page(reports, results, jobs) if format == "html" else render(reports, format)
     if out is None:
         typer.echo(text, nl=False)
     else:
@@ -405,8 +408,9 @@ def _stdout_is_terminal() -> bool:
     return sys.stdout.isatty()
 
 
-def _html_page(reports, results: Path) -> str:
-    """The report page, with the figures ``quadstudy plot`` draws for ``results`` (into a scratch folder)."""
+def _html_page(reports, results: Path, jobs: int) -> str:
+    """The report page, with the figures ``quadstudy plot`` draws for ``results`` (into a scratch folder,
+    by ``jobs`` worker processes)."""
     import tempfile
 
     from quadstudy.report.html import FigureSet, html_page
@@ -414,7 +418,7 @@ def _html_page(reports, results: Path) -> str:
     plot_results = _plotting()
     with tempfile.TemporaryDirectory(prefix="quadstudy-report-") as scratch:
         try:
-            drawn = plot_results(results, Path(scratch), "png")
+            drawn = plot_results(results, Path(scratch), "png", jobs=jobs)
         except ValueError as error:  # no case logs: a page of tables only, saying so
             typer.echo(f"note: no figures: {error}", err=True)
             drawn = []

@@ -6,9 +6,13 @@ installs it, so CI runs them).
 
 from __future__ import annotations
 
+import base64
+import hashlib
 import re
 import shutil
+import struct
 import subprocess
+import zlib
 from pathlib import Path
 
 import pytest
@@ -61,6 +65,34 @@ def test_page_is_self_contained_with_contents_tables_and_figures(page):
     links = re.findall(r'<a href="#([^"]+)"', text)
     assert links and set(links) <= anchors
     assert "Study tiny: every case" in text and "tiny-mpc" in text and "Stability overview: tiny" in text
+
+
+def test_page_figures_drawn_by_two_workers_are_the_same_page(page):
+    out = page.with_name("report-jobs2.html")
+    result = CliRunner().invoke(
+        app,
+        ["report", "--results", str(page.parent / "results"), "--format", "html", "--jobs", "2"]
+        + ["--out", str(out)],
+    )
+    assert result.exit_code == 0, result.output
+    assert _pixels_for_images(out.read_text()) == _pixels_for_images(page.read_text())
+
+
+def _pixels_for_images(text: str) -> str:
+    """The page with each embedded PNG replaced by a digest of its pixel rows (its IDAT inflated): the
+    deflate of ISA-L (plots/png.py) may choose other, equally valid, bytes for the same pixels."""
+
+    def rows(match: re.Match) -> str:
+        data = base64.b64decode(match.group(1))
+        chunks, at = [], 8
+        while at < len(data):
+            (length,) = struct.unpack(">I", data[at : at + 4])
+            if data[at + 4 : at + 8] == b"IDAT":
+                chunks.append(data[at + 8 : at + 8 + length])
+            at += 12 + length
+        return hashlib.sha256(zlib.decompress(b"".join(chunks))).hexdigest()
+
+    return re.sub(r"data:image/png;base64,([A-Za-z0-9+/=]+)", rows, text)
 
 
 def _chromium(*arguments: str) -> subprocess.CompletedProcess:

@@ -168,13 +168,15 @@ def _profile(page: _Page, report) -> None:
 
 def _frame(page: _Page, table: FrameTable, profile: str) -> None:
     page.heading(3, table.title.replace("`", ""), profile, table.kind, table.study)
-    page.add(_grid_html(table.grid, table.axis_count, f"study {table.kind}") + _notes(table.notes))
+    page.add(_grid_html(page, table.grid, table.axis_count, f"study {table.kind}") + _notes(table.notes))
 
 
-def _grid_html(grid: pd.DataFrame, axis_count: int, css_class: str) -> str:
+def _grid_html(page: _Page, grid: pd.DataFrame, axis_count: int, css_class: str) -> str:
     """A grid of display text through pandas' ``Styler.to_html``: the first ``axis_count`` columns (what
-    names a row) left-aligned, the numbers right-aligned."""
+    names a row) left-aligned, the numbers right-aligned. Its element ids come from its place in the
+    page (pandas would draw a random one per table): the same results give the same page, byte for byte."""
     styler = grid.style.format(escape="html").hide(axis="index").set_table_attributes(f'class="{css_class}"')
+    styler = styler.set_uuid(f"part{len(page.parts)}")
     if axis_count:
         styler = styler.set_properties(subset=list(grid.columns[:axis_count]), **{"text-align": "left"})
     return styler.to_html()
@@ -190,7 +192,7 @@ def _stability(page: _Page, figures: FigureSet) -> None:
     page.heading(3, f"Stability overview: {figures.folder}", "stability", figures.folder)
     if figures.stability_rows:
         frame = pd.DataFrame(figures.stability_rows, columns=list(STABILITY_COLUMNS))
-        page.add(_grid_html(frame.map(_stability_text), 1, "stability"))
+        page.add(_grid_html(page, frame.map(_stability_text), 1, "stability"))
         page.add(_notes([f"{name}: {meaning}" for name, meaning in VERDICTS.items()]))
     page.add("".join(_figure("stability_overview", uri) for uri in overview))
 
