@@ -321,3 +321,16 @@ def test_row_template_writes_json_that_reads_back_every_float_exactly():
         back = json.loads(message, parse_constant=reject_constant)
         assert list(back) == list(names) and list(back.values()) == row
         assert [math.copysign(1.0, v) for v in back.values()] == [math.copysign(1.0, v) for v in row]
+
+
+def test_topic_rows_parse_alike_with_or_without_nan_tokens():
+    """Rows are parsed by orjson; a log whose rows hold NaN (json's token, which orjson refuses) is
+    still read, by json, to the same columns."""
+    from quadstudy.results.mcaplog import _decode
+
+    properties = {"cost": {"type": ["number", "null"]}, "step": {"type": "integer"}}
+    strict = _decode([b'{"cost":null,"step":0}', b'{"cost":0.1,"step":1}'], properties)
+    loose = _decode([b'{"cost":NaN,"step":0}', b'{"cost":0.1,"step":1}'], properties)
+    for columns in (strict, loose):
+        assert np.isnan(columns["cost"][0]) and columns["cost"][1] == 0.1
+        assert columns["step"].tolist() == [0, 1]

@@ -445,11 +445,20 @@ def read_metadata(path: Path) -> dict[str, dict[str, str]]:
 
 
 def _decode(payloads: list[bytes], properties: dict[str, dict]) -> dict[str, np.ndarray]:
-    messages = json.loads(b"[" + b",".join(payloads) + b"]")  # one parse for the topic's messages
+    messages = _parse(b"[" + b",".join(payloads) + b"]")  # one parse for the topic's messages
     names = list(properties) or (list(messages[0]) if messages else [])
     return {
         name: _column([m[name] for m in messages], properties.get(name, {}).get("type")) for name in names
     }
+
+
+def _parse(text: bytes) -> Any:
+    """JSON ``text`` by orjson (several times faster than json), or by json when orjson refuses it: a
+    log written before the rows were orjson's may hold NaN or Infinity, which only json reads."""
+    try:
+        return orjson.loads(text)
+    except orjson.JSONDecodeError:
+        return json.loads(text)
 
 
 def _column(values: list, json_type: str | list | None) -> np.ndarray:
