@@ -26,7 +26,7 @@ from quadstudy.backends import REGISTRY
 from quadstudy.cli import app
 from quadstudy.results.mcaplog import read_case_log, read_metadata, to_trajectory
 from quadstudy.run import executors
-from quadstudy.run.runner import RUN_RECORD, case_log_path
+from quadstudy.run.runner import RUN_RECORD, case_log_path, compute_case, reusable_outcome
 from quadstudy.study.case import CaseSpec
 from quadstudy.study.definition import load_study
 
@@ -319,3 +319,22 @@ def test_single_threaded_blas_reaches_scipys_openblas_loaded_later():
     assert process.returncode == 0, process.stderr
     pools = eval(process.stdout.strip().splitlines()[-1])
     assert pools and all(threads == 1 for _, threads in pools), pools
+
+
+@pytest.mark.parametrize("controller", [{"kind": "pid"}, {"kind": "mpc", "horizon": 5}])
+def test_a_fresh_step_case_log_is_reused_as_it_is(tmp_path, controller):
+    """A log just written is reused by --resume: its summary row is the one its data give (the rise and
+    settling times interpolate the sample times, which the log keeps to the nanosecond)."""
+    case = CaseSpec.model_validate(
+        {
+            "id": "step",
+            "study": "test",
+            "reference": {"kind": "step", "axis": "z", "value": 0.3},
+            "controller": controller,
+            "duration": 10.0,
+        }
+    )
+    result = compute_case(case)
+    case_log_path(tmp_path, case.id).write_bytes(result.log)
+    notes = []
+    assert reusable_outcome(case, tmp_path, notes) is not None, notes

@@ -474,6 +474,12 @@ def _column(values: list, json_type: str | list | None) -> np.ndarray:
     return np.array(values)
 
 
+def logged_times(time: np.ndarray) -> np.ndarray:
+    """(K,) sample times (s) as ``to_trajectory`` gives them back from a log: round(t 1e9) ns / 1e9,
+    which can differ from t in its last bit."""
+    return np.round(np.asarray(time, dtype=float) * 1e9) / 1e9
+
+
 def to_trajectory(log: CaseLog) -> Trajectory:
     """Rebuild the Trajectory from a log (null cost -> NaN), so metrics need the MCAP file only.
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import closing, nullcontext
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +36,7 @@ from quadstudy.results.commit import LogBatch
 from quadstudy.results.csvtext import csv_text
 from quadstudy.results.folder import prepare_study_folder
 from quadstudy.results.layout import SUMMARY_FILE, log_path
-from quadstudy.results.mcaplog import case_log, encode_case_log, to_trajectory
+from quadstudy.results.mcaplog import case_log, encode_case_log, logged_times, to_trajectory
 from quadstudy.results.trajectory import Trajectory
 from quadstudy.results.versions import package_versions
 from quadstudy.run import executors
@@ -139,7 +139,8 @@ def compute_case(case: CaseSpec) -> CaseResult:
 
 
 def _result(case: CaseSpec, trajectory: Trajectory) -> CaseResult:
-    row_text = row_to_json(_summary(case, trajectory))
+    # the row of the sample times the log keeps: the one ``reusable_outcome`` recomputes from the log
+    row_text = row_to_json(_summary(case, replace(trajectory, time=logged_times(trajectory.time))))
     definition = case.definition()
     record = {"case_hash": definition_hash(definition), "summary_row": row_text}
     log = encode_case_log(trajectory, definition, package_versions(), extra_metadata={RUN_RECORD: record})
