@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from crashing import double_or_die
+from crashing import double_or_die, double_or_raise_unpicklable
 from typer.testing import CliRunner
 
 from quadstudy.analysis.summary import TIMING_COLUMNS
@@ -261,6 +261,16 @@ def test_a_worker_that_dies_loses_only_the_cases_in_flight():
     assert len(lost) <= 4  # at most the window of 2 x jobs in flight
     assert all(results[i] == 2 * i for i in results if i not in lost)
     assert max(lost) < 15, "the pool is replaced and the rest runs"
+
+
+def test_a_case_raising_what_cannot_be_pickled_fails_alone():
+    """Cases go to workers several per task: one item's exception that cannot travel back (pickled)
+    must not fail the other items of its task."""
+    items = list(range(32))
+    assert executors.chunk_size(len(items), 2) > 1
+    results = dict(executors.processes(double_or_raise_unpicklable, items, jobs=2))
+    assert {i: results[i] for i in items if i != 3} == {i: 2 * i for i in items if i != 3}
+    assert isinstance(results[3], Exception) and "boom" in str(results[3])
 
 
 def test_a_pool_that_breaks_between_submissions_loses_no_unsent_item(monkeypatch):

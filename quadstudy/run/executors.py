@@ -28,6 +28,7 @@ import functools
 import logging
 import multiprocessing
 import os
+import pickle
 import signal
 import threading
 import time
@@ -163,8 +164,18 @@ def _run_chunk(function: Callable, items: list) -> list:
         try:
             results.append(function(item))
         except Exception as error:
-            results.append(error)
+            results.append(_portable(error))
     return results
+
+
+def _portable(error: Exception) -> Exception:
+    """``error``, or a RuntimeError with its text when it would not survive the way back to the main
+    process (pickled here, unpickled there): one such exception would fail every item of its task."""
+    try:
+        pickle.loads(pickle.dumps(error))
+    except Exception:
+        return RuntimeError(f"{type(error).__name__}: {error}")
+    return error
 
 
 def _per_item(indexes: range, outcome: Any) -> Iterator[tuple[int, Any]]:
