@@ -253,14 +253,16 @@ def test_output_paths_stay_in_the_study_folder(tmp_path):
             case_log_path(tmp_path, bad)
 
 
-def test_a_worker_that_dies_loses_only_the_cases_in_flight():
-    results = dict(executors.processes(double_or_die, list(range(16)), jobs=2))
-    assert sorted(results) == list(range(16))
+@pytest.mark.parametrize("count", [16, 64])  # one item per task; four per task
+def test_a_worker_that_dies_loses_only_the_case_that_killed_it(count):
+    """The items in flight with the one that kills its worker run again, each alone, in a new pool:
+    only that one comes back as WorkerDied, and the rest of the items run."""
+    items = list(range(count))
+    assert executors.chunk_size(count, 2) == count // 16
+    results = dict(executors.processes(double_or_die, items, jobs=2))
+    assert sorted(results) == items
     assert isinstance(results[3], executors.WorkerDied)
-    lost = [i for i, value in results.items() if isinstance(value, executors.WorkerDied)]
-    assert len(lost) <= 4  # at most the window of 2 x jobs in flight
-    assert all(results[i] == 2 * i for i in results if i not in lost)
-    assert max(lost) < 15, "the pool is replaced and the rest runs"
+    assert {i: results[i] for i in items if i != 3} == {i: 2 * i for i in items if i != 3}
 
 
 def test_a_case_raising_what_cannot_be_pickled_fails_alone():

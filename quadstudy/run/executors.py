@@ -14,8 +14,9 @@ results are consumed (written) as they come.
   Workers run BLAS on one thread (unless the environment says otherwise): the matrices are small,
   and several processes each spinning a BLAS thread pool on the same cores run slower than one
   process (docs/measurements.md, "Threads").
-  When a worker dies (a segfault in a solver, the OOM killer), the items in flight come back as
-  ``WorkerDied`` and the pool is replaced, so the rest of the study goes on.
+  When a worker dies (a segfault in a solver, the OOM killer), the pool is replaced and the items
+  that were in flight are run again, one at a time, each alone in the pool: only an item that kills
+  its worker when it runs alone comes back as ``WorkerDied``; the rest of the study goes on.
 - ``dask``: ``distributed.Client(address)``; items are submitted as tasks (``pure=False``), results
   gathered as they complete. Dask retries a task whose worker died, and reports ``KilledWorker``
   after its ``allowed-failures``. Workers need quadstudy installed (the same version); they need no
@@ -119,30 +120,32 @@ def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int,
 
     task, size = functools.partial(_run_chunk, function), chunk_size(len(items), jobs)
     window, pending, cursor = 2 * jobs, {}, 0
+    suspects: list[int] = []  # items in flight when a worker died: each runs again, alone
     pool = new_pool()
     stopped = True
     try:
-        while cursor < len(items) or pending:
+        while cursor < len(items) or pending or suspects:
             broken = False
-            while cursor < len(items) and len(pending) < window:
-                indexes = range(cursor, min(cursor + size, len(items)))
+            while (suspects or cursor < len(items)) and len(pending) < (1 if suspects else window):
+                indexes = suspects[:1] if suspects else range(cursor, min(cursor + size, len(items)))
                 try:
                     pending[pool.submit(task, [items[i] for i in indexes])] = indexes
                 except BrokenProcessPool:  # a worker died since the last wait: these items were not sent
                     broken = True
                     break
-                cursor = indexes[-1] + 1
+                if suspects:
+                    del suspects[0]
+                else:
+                    cursor = indexes[-1] + 1
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                indexes, outcome = pending.pop(future), _outcome(future)
-                broken |= isinstance(outcome, WorkerDied)
-                yield from _per_item(indexes, outcome)
-            if broken:  # the pool is gone: what it finished counts, the rest in flight is lost
-                for future in wait(pending).done:
-                    yield from _per_item(pending[future], _outcome(future))
+            outcomes = [(pending.pop(future), _outcome(future)) for future in done]
+            broken |= any(isinstance(outcome, WorkerDied) for _, outcome in outcomes)
+            if broken:  # the pool is gone: what it finished counts; what it lost is run again
+                outcomes += [(pending[future], _outcome(future)) for future in wait(pending).done]
                 pending.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
                 pool = new_pool()
+            yield from _settle(outcomes, suspects)
         stopped = False
     finally:
         if stopped:  # interrupted: what is in flight will not be read, end it now
@@ -178,13 +181,19 @@ def _portable(error: Exception) -> Exception:
     return error
 
 
-def _per_item(indexes: range, outcome: Any) -> Iterator[tuple[int, Any]]:
-    """(index, result) of each item of a task: its own value, or the task's failure for all."""
-    if isinstance(outcome, list):
-        yield from zip(indexes, outcome, strict=True)
-    else:
-        for index in indexes:
-            yield index, outcome
+def _settle(outcomes: list[tuple[Any, Any]], suspects: list[int]) -> Iterator[tuple[int, Any]]:
+    """(index, result) of each item of the finished tasks ((indexes, outcome) pairs): its own value, or
+    its task's failure. The items of tasks lost with a dead worker go to ``suspects`` to run again
+    alone instead, unless one item ran alone in the pool: that one killed its worker (WorkerDied)."""
+    alone = len(outcomes) == 1 and len(outcomes[0][0]) == 1
+    for indexes, outcome in outcomes:
+        if isinstance(outcome, list):
+            yield from zip(indexes, outcome, strict=True)
+        elif isinstance(outcome, WorkerDied) and not alone:
+            suspects.extend(indexes)
+        else:
+            for index in indexes:
+                yield index, outcome
 
 
 def _end_workers(pool: ProcessPoolExecutor) -> None:
