@@ -421,3 +421,26 @@ def test_daqp_starts_from_the_shifted_plan_s_active_rows(box):
         assert senses.tolist() == [0] * (n if box else 0) + expected.tolist()
     assert backend._warm_sense((None, duals))[-m:].tolist() == [0, 3, 1, 0, 3, 1]
     assert not backend._warm_sense(None).any()
+
+
+def test_daqp_previous_starts_its_first_solve_from_the_warm_start_it_is_given():
+    """``previous`` uses DAQP's own working set, which a new backend does not have yet: its first solve
+    starts from the given warm start as ``shifted`` does (the trajectory MPC makes a backend per step),
+    then from its own last working set."""
+    rng = np.random.default_rng(3)
+    n, m = 8, 12
+    structure = QPStructure(np.eye(n), rng.normal(size=(m, n)), False)
+    g, upper = rng.normal(size=n) * 5, np.ones(m)
+    lower = -upper
+    cold = make_backend("daqp", structure, {"warm_start": "previous"}).solve(g, lower, upper, None, None)
+    assert cold.status == "optimal" and cold.iterations > 1
+    for mode in ("shifted", "previous"):
+        warm = make_backend("daqp", structure, {"warm_start": mode}).solve(
+            g, lower, upper, None, None, warm_start=(cold.z, cold.duals)
+        )
+        assert warm.status == "optimal" and warm.iterations < cold.iterations
+        np.testing.assert_allclose(warm.z, cold.z, atol=1e-12)
+    backend = make_backend("daqp", structure, {"warm_start": "previous"})
+    backend.solve(g, lower, upper, None, None)
+    again = backend.solve(g, lower, upper, None, None, warm_start=(np.zeros(n), np.zeros(m)))
+    assert again.iterations < cold.iterations  # its own working set, not the (empty) one given

@@ -51,6 +51,8 @@ STATUS_MAP = {
 DEFAULT_SETTINGS = {"primal_tol": 1e-10, "iter_limit": 1000}
 #: ``previous`` needs about half the iterations of ``shifted`` on the m = 2 bench path at N = 5-20
 #: (481 vs 1046 at N = 5; 1220 vs 1847 at N = 20) and no Python per step; 10 % more at N = 40.
+#: A backend's first solve has no working set of its own: with ``previous`` it starts from the warm
+#: start it is given (the trajectory MPC builds a backend per step, so each of its solves does).
 OWN_SETTINGS = {"warm_start": "previous"}
 WARM_START_MODES = ("shifted", "previous")
 _ACTIVE, _LOWER = 1, 2  # DAQP's constraint sense bits
@@ -77,6 +79,7 @@ class DaqpBackend(Backend):
         self._shift, self._shift_maps = None, {}  # the warm starts' one-stage shift; shifts -> index
         self._model = daqp.Model()
         self._held_lower = None  # the lower-bound array DAQP points to (``bind``)
+        self._has_working_set = False  # whether DAQP has solved once (``previous`` starts from it)
         known = self._model.settings
         unknown = set(self.settings) - set(known)
         if unknown:
@@ -100,11 +103,12 @@ class DaqpBackend(Backend):
             low, high = lower, upper
         model, self._held_lower = self._model, low
         try:
-            if self.warm_start == "shifted":
+            if self.warm_start == "shifted" or not self._has_working_set:
                 model.update(None, g, None, high, low, self._warm_sense(warm_start))
             else:
                 model.update(None, g, None, high, low)
             z, _, flag, info = model.solve()
+            self._has_working_set = True
         except (RuntimeError, ValueError):
             return QPResult(np.zeros(self.structure.n), SOLVER_ERROR, 0)
         status = STATUS_MAP.get(flag, SOLVER_ERROR)
@@ -118,6 +122,7 @@ class DaqpBackend(Backend):
         update, solve_model, status_of = model.update, model.solve, STATUS_MAP.get
 
         def solve(warm_start: WarmStart | None) -> Solution:
+            self._has_working_set = True  # (the controller hands no warm start: ``reads_warm_start``)
             try:
                 if self._held_lower is lower:  # DAQP reads ``lower`` where it is
                     update(None, g, None, upper)
