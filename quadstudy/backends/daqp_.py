@@ -120,9 +120,9 @@ class DaqpBackend(Backend):
             return super().bind(g, lower, upper, lb, ub)
         model = self._model
         update, solve_model, status_of = model.update, model.solve, STATUS_MAP.get
+        self._has_working_set = True  # the bound solves start from DAQP's own (they get no warm start)
 
         def solve(warm_start: WarmStart | None) -> Solution:
-            self._has_working_set = True  # (the controller hands no warm start: ``reads_warm_start``)
             try:
                 if self._held_lower is lower:  # DAQP reads ``lower`` where it is
                     update(None, g, None, upper)
