@@ -143,6 +143,7 @@ def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int,
             if broken:  # the pool is gone: what it finished counts; what it lost is run again
                 outcomes += [(pending[future], _outcome(future)) for future in wait(pending).done]
                 pending.clear()
+                _end_workers(pool)  # also a worker it started for a task submitted as it broke
                 pool.shutdown(wait=False, cancel_futures=True)
                 pool = new_pool()
             yield from _settle(outcomes, suspects)
@@ -199,6 +200,11 @@ def _settle(outcomes: list[tuple[Any, Any]], suspects: list[int]) -> Iterator[tu
 def _end_workers(pool: ProcessPoolExecutor) -> None:
     """End the pool's workers now (SIGTERM, SIGKILL after ``WORKER_GRACE_SECONDS``) and let its manager
     thread see them gone, so that ``shutdown(wait=True)`` returns.
+
+    A broken pool needs it too: a task submitted while a worker was dying but before the pool knew
+    starts a new worker (workers start on demand), which its manager thread, already past ending the
+    workers it had, then waits for forever (the interpreter hung at exit, about 1 run in 12 of the
+    dying-worker tests).
 
     A worker ended while it sends a result (a case log is larger than the pipe's buffer, so sending
     it takes several writes) leaves the manager thread blocked reading the rest of that message, which
