@@ -4,6 +4,7 @@ cost of its own plan; constraints hold on every logged step; the two condensings
 import control
 import numpy as np
 import pytest
+from scipy.linalg.blas import dgemv
 
 from quadstudy.backends import available_backends
 from quadstudy.controllers.base import StepLog
@@ -285,3 +286,23 @@ def test_the_first_input_is_the_first_variables_plus_mu_0_x(make_case, condensin
     controller.start(model, case.reference, 0.2 * np.arange(case.samples), StepLog.empty(case.samples), None)
     nu = controller.qp.nu
     np.testing.assert_array_equal(nu[:4], np.eye(4, nu.shape[1]))
+
+
+@pytest.mark.parametrize("horizon", [3, 5, 8])  # m = 7N rows: 1, 3 and 0 beyond a multiple of 4
+def test_qp_vectors_are_the_sums_of_each_block_alone(make_case, horizon):
+    """The QP step's g, u and l carry the bits of their expressions, g = Gx x + Gr X_ref and
+    u = hi0 - L x, l = lo0 - L x, each product of its own block (BLAS's transposed product, as
+    b7f2f9c computed them): a sweep's summaries then equal that commit's to the bit."""
+    case = make_case(controller={"kind": "mpc", "horizon": horizon, "input_bound": 0.5})
+    controller = case.controller.build()
+    _, model = case_models(case)
+    controller.start(model, case.reference, 0.2 * np.arange(case.samples), StepLog.empty(case.samples), None)
+    qp, maps = controller.qp, controller.maps
+    rng = np.random.default_rng(horizon)
+    for k in range(3):
+        x = rng.normal(size=12)
+        g, lower, upper = controller.qp_vectors(k, x)
+        bound_rows = dgemv(1.0, qp.bound_x.T, x, trans=1)  # L x, the rows of L alone
+        np.testing.assert_array_equal(g, dgemv(1.0, qp.grad_x.T, x, trans=1) + maps.gradient_offsets[k])
+        np.testing.assert_array_equal(upper, qp.upper0 - bound_rows)
+        np.testing.assert_array_equal(lower, qp.lower0 - bound_rows)

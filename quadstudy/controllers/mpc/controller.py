@@ -8,9 +8,10 @@ the fallback input (``fallback.py``). V* and the active rows of every step are e
 once the case is over (``finish``): a step needs neither to find its input.
 
 The per-step path calls BLAS (scipy.linalg.blas) directly: numpy's dispatch costs as much as the
-small products themselves. Each product is ``dgemv`` of a Fortran-ordered map, then ``daxpy`` of the
-step's offsets; arguments are passed by position (a keyword costs f2py about 0.3 us, as much as a
-small product). u_0 of a QP step is Mu_0 x + z[:4] (Nu_0 = [I 0]).
+small products themselves. Each product is ``dgemv`` of a Fortran-ordered map (the shortcut test's)
+or of a transposed one (the QP's vectors: the sums of b7f2f9c), then ``daxpy`` of the step's
+offsets; arguments are passed by position (a keyword costs f2py about 0.3 us, as much as a small
+product). u_0 of a QP step is Mu_0 x + z[:4] (Nu_0 = [I 0]).
 """
 
 from __future__ import annotations
@@ -237,15 +238,20 @@ def qp_vectors_function(
     qp: CondensedQP, maps: StepMaps
 ) -> tuple[WriteVectors, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """(write, (Mu_0 x (4,), g (n,), l (m,), u (m,))): write(k, x) puts step k's QP vectors at state x
-    into the four arrays, views of one case array q_k = qp_x x + qp_offsets[k] (``StepMaps``), by one
-    BLAS product and one axpy in place (the backend is bound to the views once, ``Backend.bind``)."""
-    qp_x, qp_offsets = maps.qp_x, maps.qp_offsets
+    into the four arrays, views of one case array q_k = [qp_rows' x; lower_rows' x] + qp_offsets[k]
+    (``StepMaps``), by two BLAS products and one axpy in place (the backend is bound to the views
+    once, ``Backend.bind``). The rows of -L come twice, the second time alone: BLAS sums the last
+    rows of a product (beyond a multiple of 4) in another order, so a second copy below the first
+    would change the bounds' last bits."""
+    qp_rows, lower_rows, qp_offsets = maps.qp_rows, maps.lower_rows, maps.qp_offsets
     n_u, n, m = N_INPUTS, qp.hessian.shape[0], len(qp.bound_x)
     upper_at, lower_at = n_u + n, n_u + n + m
     q = np.zeros(lower_at + m)
 
     def write(k: int, x: np.ndarray) -> None:
-        _dgemv(1.0, qp_x, x, 0.0, q, 0, 1, 0, 1, 0, 1)  # q = qp_x x, in place (overwrite_y)
+        _dgemv(1.0, qp_rows, x, 0.0, q, 0, 1, 0, 1, 1, 1)  # q[:lower_at] = qp_rows' x, in place
+        if m:  # q[lower_at:] = -L x
+            _dgemv(1.0, lower_rows, x, 0.0, q, 0, 1, lower_at, 1, 1, 1)
         _daxpy(qp_offsets[k], q)
 
     return write, (q[:n_u], q[n_u:upper_at], q[lower_at:], q[upper_at:lower_at])
