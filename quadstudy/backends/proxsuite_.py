@@ -2,15 +2,15 @@
 and row multipliers; its active set is tried first, exactly); on an infeasible problem it reports
 ``infeasible`` or ``max_iter`` (bounded work, see ``DEFAULT_SETTINGS``) and the controller falls back.
 
-The QP is initialised once per case (H, C and the preconditioner); each solve only updates
-``g, l, u, lb, ub``. The answer is polished on its active set (``polish.py``), so it is exact (round-
-off) instead of 1e-9-accurate, and it is the same answer whatever iterate ProxQP stopped at: a step's
-outcome does not hinge on ProxQP's last bits (which vary from run to run with memory alignment).
-ProxQP crashes if ``WARM_START_WITH_PREVIOUS_RESULT`` is set before the first solve, so the
-``previous`` warm-start mode solves cold once and switches after it. With box constraints (the
-plain condensing) ProxQP 0.8 takes a given warm start's multipliers for the rows only, then runs
-thousands of iterations to a wrong point and corrupts its heap (``munmap_chunk(): invalid
-pointer``); such QPs are solved cold.
+The QP is initialised once per case (H, C and the preconditioner), when it is first needed; each
+solve only updates ``g, l, u, lb, ub``. The answer is polished on its active set (``polish.py``), so
+it is exact (round-off) instead of 1e-9-accurate, and it is the same answer whatever iterate ProxQP
+stopped at: a step's outcome does not hinge on ProxQP's last bits (which vary from run to run with
+memory alignment). ProxQP crashes if ``WARM_START_WITH_PREVIOUS_RESULT`` is set before the first
+solve, so the ``previous`` warm-start mode solves cold once and switches after it. With box
+constraints (the plain condensing) ProxQP 0.8 takes a given warm start's multipliers for the rows
+only, then runs thousands of iterations to a wrong point and corrupts its heap (``munmap_chunk():
+invalid pointer``); such QPs are solved cold.
 """
 
 from __future__ import annotations
@@ -93,25 +93,36 @@ class ProxsuiteBackend(Backend):
                 f"proxsuite warm_start must be one of {WARM_START_MODES}, not {self.warm_start!r}"
             )
         super().__init__(structure, settings)
-        n, m = structure.n, structure.m
-        self._qp = proxsuite.proxqp.dense.QP(n, 0, m, structure.box)
-        apply_settings(self._qp.settings, self.settings)
-        zeros_m = np.zeros(m)
-        box = (np.full(n, -np.inf), np.full(n, np.inf)) if structure.box else ()
-        self._qp.init(
-            structure.hessian, np.zeros(n), None, None, structure.constraints, zeros_m, zeros_m, *box
-        )
-        self._cold_guess = self._qp.settings.initial_guess  # ProxQP's default for a cold solve
-        self._polisher = ActiveSetPolish(structure) if self.polish or self.guess else None
+        apply_settings(proxsuite.proxqp.Settings(), self.settings)  # a bad setting fails here, at once
+        self._cold_guess = proxsuite.proxqp.Settings().initial_guess  # ProxQP's default for a cold solve
+        self._qp = None  # ProxQP, set up when first needed (``_solver``)
+        self._polisher = None  # the active-set solves, built with the first solve
         self._solved_once = False
         self._no_equalities = np.zeros(0)
 
+    def _solver(self):
+        """The ProxQP object of this structure, initialised on first use (H, C, the preconditioner:
+        0.1-1 ms, most of a short case's set-up, and many cases never solve a QP, or never need
+        ProxQP when a guessed active set verifies); identical to one initialised at construction."""
+        if self._qp is None:
+            structure = self.structure
+            n, m = structure.n, structure.m
+            qp = proxsuite.proxqp.dense.QP(n, 0, m, structure.box)
+            apply_settings(qp.settings, self.settings)
+            zeros_m = np.zeros(m)
+            box = (np.full(n, -np.inf), np.full(n, np.inf)) if structure.box else ()
+            qp.init(structure.hessian, np.zeros(n), None, None, structure.constraints, zeros_m, zeros_m, *box)
+            self._qp = qp
+        return self._qp
+
     def solve(self, g, lower, upper, lb, ub, warm_start=None) -> QPResult:
+        if self._polisher is None and (self.polish or self.guess):
+            self._polisher = ActiveSetPolish(self.structure)
         if self.guess:
             answer = self._polisher.answer_without_solver(g, lower, upper, lb, ub, warm_start)
             if answer is not None:
                 return answer
-        qp = self._qp
+        qp = self._solver()
         if self.structure.box:
             qp.update(g=g, l=lower, u=upper, l_box=lb, u_box=ub)
         else:
@@ -130,7 +141,7 @@ class ProxsuiteBackend(Backend):
         return QPResult(z, status, int(info.iter), duals)
 
     def _run(self, warm_start) -> None:
-        qp = self._qp
+        qp = self._solver()
         if self.warm_start == "shifted" and warm_start is not None and not self.structure.box:
             z, duals = warm_start
             multipliers = (
