@@ -1,11 +1,13 @@
 """Work cases share is done once per process: the hover model per (vehicle, sample time), the
-condensed QP per MPC problem (and the DARE, as before). Sharing it changes no bit of any result."""
+condensed QP per MPC problem, the step maps per (QP, reference, sample times) (and the DARE, as
+before). Sharing it changes no bit of any result."""
 
 import numpy as np
 import pytest
 
 from quadstudy.controllers.mpc import problem
 from quadstudy.controllers.mpc.condensing import CONDENSED
+from quadstudy.controllers.mpc.steps import STEP_MAPS
 from quadstudy.run.simulate import simulate
 from quadstudy.vehicle.model import HOVER_MODELS
 
@@ -15,6 +17,7 @@ LOGGED = ("state", "input", "cost", "stage_cost", "active_constraints", "solver_
 def clear_caches() -> None:
     HOVER_MODELS.clear()
     CONDENSED.clear()
+    STEP_MAPS.clear()
     problem._RICCATI.clear()
 
 
@@ -62,6 +65,7 @@ def test_cases_share_models_and_qps_and_give_the_same_bits_without_them(cases):
     shared = [simulate(case) for case in cases]
     assert len(HOVER_MODELS) == 2  # one per vehicle (the MPC models the plant's)
     assert len(CONDENSED) == 8  # one per (vehicle, horizon, condensing); both backends share it
+    assert len(STEP_MAPS) == 8  # one reference and duration: one per QP
     assert any(np.any(trajectory.qp_solved) for trajectory in shared)
     for own, common in zip(alone, shared, strict=False):
         assert own.solver_status == common.solver_status
@@ -73,6 +77,27 @@ def test_shared_arrays_are_read_only(cases):
     simulate(cases[0])
     model = next(iter(HOVER_MODELS.values()))
     qp = next(iter(CONDENSED.values()))
-    for array in (model.ad, model.bd, qp.hessian, qp.constraints, qp.unc_x, qp.shift_primal.source):
+    _, maps, _ = next(iter(STEP_MAPS.values()))
+    shared = (model.ad, model.bd, qp.hessian, qp.constraints, qp.unc_x, qp.shift_primal.source)
+    for array in (*shared, maps.offsets, maps.qp_offsets, maps.windows, maps.references):
         with pytest.raises(ValueError):
             array[...] = 0.0
+
+
+def test_step_maps_are_shared_only_between_equal_references_and_times(make_case):
+    """Another reference, another duration or another QP gets maps of its own."""
+    clear_caches()
+    hover = make_case(reference={"kind": "hover", "position": [0.0, 0.0, 1.0]}, duration=2.0)
+    for case in (
+        hover,
+        make_case(reference={"kind": "hover", "position": [0.0, 0.0, 1.0]}, duration=2.0, seed=3),
+        make_case(reference={"kind": "hover", "position": [0.0, 0.0, 2.0]}, duration=2.0),
+        make_case(reference={"kind": "hover", "position": [0.0, 0.0, 1.0]}, duration=3.0),
+        make_case(
+            reference={"kind": "hover", "position": [0.0, 0.0, 1.0]},
+            duration=2.0,
+            controller={"kind": "mpc", "horizon": 7},
+        ),
+    ):
+        simulate(case)
+    assert len(STEP_MAPS) == 4

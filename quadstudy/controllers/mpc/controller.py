@@ -19,7 +19,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from scipy.linalg.blas import daxpy as _daxpy
 from scipy.linalg.blas import dgemv as _dgemv
 from scipy.linalg.blas import idamax as _idamax
@@ -32,7 +31,7 @@ from quadstudy.controllers.mpc.fallback import fallback_input
 from quadstudy.controllers.mpc.plan import Plan
 from quadstudy.controllers.mpc.problem import MPCProblem
 from quadstudy.controllers.mpc.soft import SoftQP
-from quadstudy.controllers.mpc.steps import CaseRecord, StepMaps
+from quadstudy.controllers.mpc.steps import CaseRecord, StepMaps, case_maps
 from quadstudy.controllers.specs import MPCSpec
 from quadstudy.controllers.statuses import SOFT, UNCONSTRAINED
 from quadstudy.vehicle.model import N_INPUTS, N_STATES
@@ -71,13 +70,10 @@ class MPCController(Controller):
         spec = self.spec
         problem = MPCProblem.of(spec, model)
         self.qp = qp = condense_problem(problem)
-        windows, references = preview_windows(
-            reference, time, model.ts, spec.horizon, spec.velocity_reference, qp.ref_index
-        )
-        self.maps = StepMaps.build(qp, windows, references)
+        self.maps = case_maps(qp, reference, time, model.ts, spec.velocity_reference)
         self.record = CaseRecord(len(time), log, qp, self.maps)
         self.write_vectors, self.vectors = qp_vectors_function(qp, self.maps)
-        self.backend, solve = self._solver(problem, qp, windows)
+        self.backend, solve = self._solver(problem, qp, self.maps.windows)
         log.status[:] = UNCONSTRAINED  # every step is a shortcut step until it runs the QP
         self.step = self._step_function(solve)
 
@@ -257,18 +253,6 @@ def qp_vectors_function(
     return write, (q[:n_u], q[n_u:upper_at], q[lower_at:], q[upper_at:lower_at])
 
 
-def preview_windows(
-    reference, time: np.ndarray, ts: float, horizon: int, velocity_reference: bool, ref_index: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """(windows (K, N r), references (K, 12)): windows[k] = X_ref of step k = x_ref(t_{k+1..k+N})
-    (SPEC section 2) flattened stage-major, its ``ref_index`` entries only; references[k] = x_ref(t_k)."""
-    preview_time = time[0] + ts * np.arange(len(time) + horizon)
-    full_reference = reference.states(preview_time, velocity_reference)
-    preview = np.ascontiguousarray(full_reference[:, ref_index])
-    windows = sliding_window_view(preview[1:], (horizon, len(ref_index)))[:, 0].reshape(len(time), -1)
-    return windows, full_reference[: len(time)]
-
-
 def sparse_backend(problem: MPCProblem, qp: CondensedQP, settings: dict):
     """(the sparse formulation's solver, the map X_ref -> its states' gradient (12N, N r))."""
     from quadstudy.backends.proxsuite_sparse import SparseProxsuite
@@ -282,4 +266,4 @@ def sparse_backend(problem: MPCProblem, qp: CondensedQP, settings: dict):
     return SparseProxsuite(data, qp, problem.condensing_gain, settings), -2.0 * weights_full[:, ref_columns]
 
 
-__all__ = ["MPCController", "preview_windows", "qp_vectors_function", "sparse_backend"]
+__all__ = ["MPCController", "qp_vectors_function", "sparse_backend"]

@@ -19,9 +19,10 @@ step (the preview is known at ``start``):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from quadstudy.backends.base import WarmStart
 from quadstudy.controllers.base import ControlAction, StepLog
@@ -92,6 +93,57 @@ class StepMaps:
             windows=windows,
             references=references,
         )
+
+
+#: The step maps of this process by (condensed QP, reference, sample times, velocity preview): a
+#: sweep's cases share a few (one reference flown at a few horizons), and each costs the preview and
+#: a dozen products over the case. Their arrays are read-only. Cleared when the next entry would take
+#: it beyond MAPS_CACHE_BYTES (long cases at long horizons hold megabytes each).
+STEP_MAPS: dict[tuple, tuple[CondensedQP, StepMaps, int]] = {}  # key -> (its QP, the maps, their bytes)
+MAPS_CACHE_BYTES = 64 * 2**20
+
+
+def case_maps(qp: CondensedQP, reference, time: np.ndarray, ts: float, velocity_reference: bool) -> StepMaps:
+    """The ``StepMaps`` of ``qp`` for ``reference`` previewed from the sample times ``time`` (K,) s
+    at the step ``ts`` s (``preview_windows``), built once per process (``STEP_MAPS``; a reference
+    that cannot be hashed is built every time). The same arrays, to the bit, as a fresh build."""
+    key = (id(qp), reference, time.tobytes(), ts, velocity_reference)
+    try:
+        entry = STEP_MAPS.get(key)
+    except TypeError:  # an unhashable reference
+        return _built_maps(qp, reference, time, ts, velocity_reference)
+    if entry is not None and entry[0] is qp:  # (a new QP at a freed one's id is another key)
+        return entry[1]
+    maps = _built_maps(qp, reference, time, ts, velocity_reference)
+    arrays = [
+        value for value in (getattr(maps, f.name) for f in fields(maps)) if isinstance(value, np.ndarray)
+    ]
+    size = sum(array.nbytes for array in arrays)
+    if sum(cached[2] for cached in STEP_MAPS.values()) + size > MAPS_CACHE_BYTES:
+        STEP_MAPS.clear()
+    for array in arrays:
+        array.setflags(write=False)
+    STEP_MAPS[key] = (qp, maps, size)
+    return maps
+
+
+def _built_maps(
+    qp: CondensedQP, reference, time: np.ndarray, ts: float, velocity_reference: bool
+) -> StepMaps:
+    windows, references = preview_windows(reference, time, ts, qp.horizon, velocity_reference, qp.ref_index)
+    return StepMaps.build(qp, windows, references)
+
+
+def preview_windows(
+    reference, time: np.ndarray, ts: float, horizon: int, velocity_reference: bool, ref_index: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(windows (K, N r), references (K, 12)): windows[k] = X_ref of step k = x_ref(t_{k+1..k+N})
+    (SPEC section 2) flattened stage-major, its ``ref_index`` entries only; references[k] = x_ref(t_k)."""
+    preview_time = time[0] + ts * np.arange(len(time) + horizon)
+    full_reference = reference.states(preview_time, velocity_reference)
+    preview = np.ascontiguousarray(full_reference[:, ref_index])
+    windows = sliding_window_view(preview[1:], (horizon, len(ref_index)))[:, 0].reshape(len(time), -1)
+    return windows, full_reference[: len(time)]
 
 
 class CaseRecord:
