@@ -140,6 +140,7 @@ def expected_lines(path: Path) -> list[str]:
 
 
 @pytest.mark.parametrize("path", sorted(BAD.glob("*.yaml")), ids=lambda p: p.stem)
+@pytest.mark.usefixtures("each_parser")
 def test_bad_study_corpus(path):
     """Every file of tests/bad_studies gives exactly the error lines its header announces."""
     expected = expected_lines(path)

@@ -39,6 +39,7 @@ def test_a_file_beyond_the_size_cap_is_refused_before_parsing(tmp_path):
     assert refused(path) == [f"{path}: more than 1048576 bytes, the limit for a study file (--max-file-size)"]
 
 
+@pytest.mark.usefixtures("each_parser")
 def test_the_value_count_stops_the_reading_where_it_is_exceeded(tmp_path):
     path = tmp_path / "study.yaml"
     path.write_text("study: s\ndescription:\n" + "  - [1,1,1,1]\n" * 600)  # 8.4 kB, 3,005 values
@@ -49,6 +50,7 @@ def test_the_value_count_stops_the_reading_where_it_is_exceeded(tmp_path):
     ]
 
 
+@pytest.mark.usefixtures("each_parser")
 def test_aliases_count_as_what_they_expand_to(tmp_path):
     path = tmp_path / "study.yaml"
     path.write_text(
@@ -60,6 +62,7 @@ def test_aliases_count_as_what_they_expand_to(tmp_path):
     ]
 
 
+@pytest.mark.usefixtures("each_parser")
 def test_deep_nesting_is_refused_while_reading_not_by_a_recursion_error(tmp_path):
     path = tmp_path / "study.yaml"
     path.write_text("study: s\ndescription: " + "[" * 20_000 + "]" * 20_000 + "\n")
@@ -73,6 +76,7 @@ def test_an_include_that_is_a_link_loop(tmp_path):
     assert refused(path) == [f"{path}: include[0]: cannot read loop.yaml: a link loop"]
 
 
+@pytest.mark.usefixtures("each_parser")
 def test_yaml_12_core_schema(tmp_path):
     """YAML 1.1's coercions are gone: yes/on are strings, 1:30 is no base-60 number, 017 is 17;
     1e3 and 0x10 are numbers; timestamps stay strings."""
@@ -96,6 +100,7 @@ def test_yaml_12_core_schema(tmp_path):
     assert problems == [f"{path}: j: must be a finite number (got -inf)"]
 
 
+@pytest.mark.usefixtures("each_parser")
 def test_keys_must_be_strings(tmp_path):
     path = tmp_path / "study.yaml"
     path.write_text(

@@ -13,6 +13,9 @@ read as YAML at all raises ``StudyError`` with one line.
 - While the document is composed, before any value is built: nesting deeper than ``MAX_DEPTH``, more
   than ``InputLimits.max_values`` values (aliases counted as what they expand to), and an alias inside
   the node it names (``&a [*a]``) stop the reading with one line, so no input can take long or recurse.
+- Parsed by libyaml's C parser when it is installed and the text holds none of the characters it reads
+  otherwise than PyYAML (``_NOT_FOR_LIBYAML``), else (or when libyaml cannot parse it, for the message)
+  by PyYAML's pure-Python one; the document is built from either's events by the same Python code.
 - Problems of the data: a key given twice in one mapping (PyYAML would keep the last one silently),
   a key that is not a string, a number that is not finite (``data_problems``).
 """
@@ -180,23 +183,45 @@ _CoreConstructor.add_constructor(_CORE + "int", _CoreConstructor.construct_yaml_
 _CoreConstructor.add_constructor(None, _CoreConstructor.construct_undefined)
 
 
-class _Loader(
-    yaml.reader.Reader,
-    yaml.scanner.Scanner,
-    yaml.parser.Parser,
-    _BoundedComposer,
-    _CoreConstructor,
-    _CoreResolver,
-):
-    def __init__(self, text: str, max_values: int) -> None:
-        yaml.reader.Reader.__init__(self, text)
-        yaml.scanner.Scanner.__init__(self)
-        yaml.parser.Parser.__init__(self)
+class _Building(_BoundedComposer, _CoreConstructor, _CoreResolver):
+    """The document built from a parser's events (either parser's): the bounded composer, the core
+    constructor and resolver."""
+
+    def start_building(self, max_values: int) -> None:
         Composer.__init__(self)
         SafeConstructor.__init__(self)
         BaseResolver.__init__(self)
         self.bound(max_values)
         self.problems: list[tuple[int, str]] = []
+
+
+class _PythonLoader(yaml.reader.Reader, yaml.scanner.Scanner, yaml.parser.Parser, _Building):
+    """PyYAML's pure-Python reader, scanner and parser: every file's messages are theirs."""
+
+    def __init__(self, text: str, max_values: int) -> None:
+        yaml.reader.Reader.__init__(self, text)
+        yaml.scanner.Scanner.__init__(self)
+        yaml.parser.Parser.__init__(self)
+        self.start_building(max_values)
+
+
+if yaml.__with_libyaml__:
+
+    class _LibyamlLoader(_Building, yaml.cyaml.CParser):
+        """libyaml's parser (C) for the events, about 5x faster than PyYAML's; the document is built
+        by ``_Building`` (first in the MRO, so CParser's own C composer is not used): the same checks
+        and bounds, at the same lines."""
+
+        def __init__(self, text: str, max_values: int) -> None:
+            yaml.cyaml.CParser.__init__(self, text)
+            self.start_building(max_values)
+
+else:  # PyYAML built without libyaml: every file goes through _PythonLoader
+    _LibyamlLoader = None
+
+#: A character that libyaml reads otherwise than PyYAML's reader (a control character, NUL, a BOM,
+#: ``\r`` and the other line breaks, U+FFFE/U+FFFF): a text holding one is parsed by PyYAML alone.
+_NOT_FOR_LIBYAML = re.compile('[^\n "-> @-~\xa0-\ud7ff\ue000-\ufefe\uff00-\ufffd\U00010000-\U0010ffff]')
 
 
 # --- reading ------------------------------------------------------------------------------------
@@ -205,9 +230,23 @@ class _Loader(
 def read_yaml(path: Path, limits: InputLimits = INPUT_LIMITS) -> tuple[Any, list[str]]:
     """(data, problem lines) of one YAML file; see the module docstring. Raises ``StudyError`` when
     the file cannot be read or parsed."""
-    text = _read_text(path, limits.max_file_bytes)
+    data, problems = _parse(_read_text(path, limits.max_file_bytes), path, limits.max_values)
+    problems = [f"{path}:{line}: {problem}" for line, problem in sorted(set(problems))]
+    return data, problems + [f"{path}: {key}: {problem}" for key, problem in data_problems(data)]
+
+
+def _parse(text: str, path: Path, max_values: int) -> tuple[Any, list[tuple[int, str]]]:
+    """(data, (line, problem) pairs) of a file's text: libyaml's parser when it is installed and the
+    text holds only characters it reads as PyYAML does, else PyYAML's own. A text libyaml cannot
+    parse is parsed again by PyYAML, whose messages (``file:line: invalid YAML: ...``) are the ones
+    given; a bound or check of ``_Building`` stops either at the same line."""
+    if _LibyamlLoader is not None and not _NOT_FOR_LIBYAML.search(text):
+        try:
+            return _build(_LibyamlLoader(text, max_values), path)
+        except yaml.YAMLError:
+            pass  # libyaml words its errors otherwise: read again below for PyYAML's message
     try:
-        loader = _Loader(text, limits.max_values)
+        loader = _PythonLoader(text, max_values)
     except yaml.reader.ReaderError as error:  # the reader checks every character first
         line = text.count("\n", 0, error.position) + 1
         raise StudyError(
@@ -219,19 +258,24 @@ def read_yaml(path: Path, limits: InputLimits = INPUT_LIMITS) -> tuple[Any, list
             ]
         ) from None
     try:
-        data = loader.get_single_data()
-    except _Refused as error:
-        raise StudyError([f"{path}:{error.problem_mark.line + 1}: {error.problem}"]) from None
+        return _build(loader, path)
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark
         where = f"{path}:{mark.line + 1}" if mark else str(path)
         raise StudyError([f"{where}: invalid YAML: {error.problem or error}"]) from None
     except yaml.YAMLError as error:
         raise StudyError([f"{path}: invalid YAML: {' '.join(str(error).split())}"]) from None
+
+
+def _build(loader: _Building, path: Path) -> tuple[Any, list[tuple[int, str]]]:
+    """The loader's single document and the problems found while building it; a bound exceeded
+    (``_Refused``) raises ``StudyError`` with its line, a parse error goes to the caller."""
+    try:
+        return loader.get_single_data(), loader.problems
+    except _Refused as error:
+        raise StudyError([f"{path}:{error.problem_mark.line + 1}: {error.problem}"]) from None
     finally:
         loader.dispose()
-    problems = [f"{path}:{line}: {problem}" for line, problem in sorted(set(loader.problems))]
-    return data, problems + [f"{path}: {key}: {problem}" for key, problem in data_problems(data)]
 
 
 def _read_text(path: Path, max_bytes: int) -> str:
