@@ -1,8 +1,9 @@
 """The closed loop: seeded measurement noise, disturbance injection, divergence detection."""
 
 import numpy as np
+import pytest
 
-from quadstudy.run.simulate import simulate
+from quadstudy.run.simulate import _divergence, simulate
 
 
 def test_noise_is_seeded_and_only_on_the_named_states(make_case):
@@ -68,3 +69,19 @@ def test_divergence_stops_the_case_at_the_last_good_sample(make_case):
     )
     assert trajectory.status == "diverged" and "divergence_limit 2" in trajectory.message
     assert trajectory.samples < 101 and np.all(np.abs(trajectory.state) <= 2.0)
+
+
+@pytest.mark.parametrize("limit", [1.0, 100.0, 1e4, 1e200])
+def test_a_state_diverges_exactly_when_an_entry_is_past_the_limit_or_not_finite(limit):
+    """The one-dot-product test of a state within bounds decides as the entry-wise one: at the limit,
+    one ulp past it, with entries whose squares overflow, NaN and infinities."""
+    rng = np.random.default_rng(7)
+    states = [rng.uniform(-1, 1, 12) * limit * scale for scale in (0.01, 0.5, 0.999, 1.0, 1.001, 3.0)]
+    for edge in (limit, np.nextafter(limit, np.inf), np.nextafter(limit, 0), 1e160, np.nan, np.inf, -np.inf):
+        state = np.full(12, limit / 4)
+        state[5] = edge
+        states.append(state)
+    states.append(np.full(12, limit / np.sqrt(12)))  # |x|^2 = limit^2, every entry well within
+    for state in states:
+        beyond = not np.all(np.isfinite(state)) or np.abs(state).max() > limit
+        assert (_divergence(state, limit) != "") == beyond, state

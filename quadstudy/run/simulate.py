@@ -21,7 +21,9 @@ from quadstudy.study.case import CaseSpec
 from quadstudy.vehicle.model import N_INPUTS, N_STATES, LinearModel
 from quadstudy.vehicle.plants import make_plant
 
-NO_RATE = np.zeros(0)  # the controller-state input of a controller without a ContinuousLaw
+NO_RATE = np.zeros(0)
+#: |x|^2 below this share of limit^2 puts every entry within the divergence limit, round-off included.
+_SURELY_WITHIN = 1.0 - 1e-12  # the controller-state input of a controller without a ContinuousLaw
 
 
 def case_models(case: CaseSpec) -> tuple[LinearModel, LinearModel]:
@@ -125,8 +127,13 @@ def _seconds(t: float) -> str:
 
 
 def _divergence(x: np.ndarray, limit: float) -> str:
-    """Why x counts as diverged, or '' if it does not (one reduction for a state within bounds: a
-    NaN or infinite peak fails the comparison)."""
+    """Why x counts as diverged, or '' if it does not. A state within bounds costs one dot product:
+    a finite |x|^2 below limit^2 (by more than the dot product's round-off) bounds every entry (a NaN
+    fails the comparison, an infinite entry or an overflowing square makes it infinite: both take the
+    entry-wise checks)."""
+    square = x.dot(x)
+    if square <= _SURELY_WITHIN * limit * limit and square != math.inf:
+        return ""
     peak = float(np.abs(x).max())
     if peak <= limit and peak != math.inf:
         return ""
