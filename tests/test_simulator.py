@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from quadstudy.run.simulate import _divergence, simulate
+from quadstudy.run.simulate import divergence_check, simulate
 
 
 def test_noise_is_seeded_and_only_on_the_named_states(make_case):
@@ -84,4 +84,4 @@ def test_a_state_diverges_exactly_when_an_entry_is_past_the_limit_or_not_finite(
     states.append(np.full(12, limit / np.sqrt(12)))  # |x|^2 = limit^2, every entry well within
     for state in states:
         beyond = not np.all(np.isfinite(state)) or np.abs(state).max() > limit
-        assert (_divergence(state, limit) != "") == beyond, state
+        assert (divergence_check(limit)(state) != "") == beyond, state

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time as clock
+from collections.abc import Callable
 
 import numpy as np
 
@@ -69,7 +70,8 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     reference_positions = reference[:, :3]
     position_limit, divergence_limit = case.position_limit, case.divergence_limit
     within = not _lost(x0[:3], reference_positions[0], position_limit)  # lost only after being within
-    bad = _divergence(x0, divergence_limit)
+    diverged = divergence_check(divergence_limit)
+    bad = diverged(x0)
     if bad:  # the start is already past the limit: nothing to simulate
         reached, status, message = 0, "diverged", f"diverged at t = 0 s: the initial state has {bad}"
     for k in range(samples if not bad else 0):
@@ -90,7 +92,7 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
         augmented = plant.advance(
             augmented, action.u, NO_RATE if action.rate is None else action.rate, forces[k]
         )
-        bad = _divergence(augmented[:N_STATES], divergence_limit)
+        bad = diverged(augmented[:N_STATES])
         if bad:
             reached, status = k + 1, "diverged"
             message = f"diverged at t = {_seconds(times[k + 1])} s: {bad}"
@@ -126,14 +128,28 @@ def _seconds(t: float) -> str:
     return f"{t:.3f}" if abs(t) < 1e6 else f"{t:.6g}"
 
 
+def divergence_check(limit: float) -> Callable[[np.ndarray], str]:
+    """(x (12,)) -> why x counts as diverged past ``limit``, or '' if it does not (``_divergence``). A
+    state within bounds costs one BLAS dot product: a finite |x|^2 below limit^2 (by more than its
+    round-off) bounds every entry (a NaN fails the comparison, an infinite entry or an overflowing
+    square makes it infinite: both go to the entry-wise checks). BLAS, not numpy: an overflowing
+    square raises no floating-point warning, which a case would log."""
+    from scipy.linalg.blas import ddot  # loaded with the case's model already
+
+    surely_within = _SURELY_WITHIN * limit * limit
+
+    def check(x: np.ndarray) -> str:
+        square = ddot(x, x)
+        if square <= surely_within and square != math.inf:
+            return ""
+        return _divergence(x, limit)
+
+    return check
+
+
 def _divergence(x: np.ndarray, limit: float) -> str:
-    """Why x counts as diverged, or '' if it does not. A state within bounds costs one dot product:
-    a finite |x|^2 below limit^2 (by more than the dot product's round-off) bounds every entry (a NaN
-    fails the comparison, an infinite entry or an overflowing square makes it infinite: both take the
-    entry-wise checks)."""
-    square = x.dot(x)
-    if square <= _SURELY_WITHIN * limit * limit and square != math.inf:
-        return ""
+    """Why x counts as diverged, or '' if it does not (one reduction for a state within bounds: a
+    NaN or infinite peak fails the comparison)."""
     peak = float(np.abs(x).max())
     if peak <= limit and peak != math.inf:
         return ""
