@@ -1,5 +1,7 @@
 """The closed loop: seeded measurement noise, disturbance injection, divergence detection."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -74,7 +76,8 @@ def test_divergence_stops_the_case_at_the_last_good_sample(make_case):
 @pytest.mark.parametrize("limit", [1.0, 100.0, 1e4, 1e200])
 def test_a_state_diverges_exactly_when_an_entry_is_past_the_limit_or_not_finite(limit):
     """The one-dot-product test of a state within bounds decides as the entry-wise one: at the limit,
-    one ulp past it, with entries whose squares overflow, NaN and infinities."""
+    one ulp past it, with entries whose squares overflow, NaN and infinities; and it warns of nothing
+    (a case logs its numerical warnings)."""
     rng = np.random.default_rng(7)
     states = [rng.uniform(-1, 1, 12) * limit * scale for scale in (0.01, 0.5, 0.999, 1.0, 1.001, 3.0)]
     for edge in (limit, np.nextafter(limit, np.inf), np.nextafter(limit, 0), 1e160, np.nan, np.inf, -np.inf):
@@ -82,6 +85,9 @@ def test_a_state_diverges_exactly_when_an_entry_is_past_the_limit_or_not_finite(
         state[5] = edge
         states.append(state)
     states.append(np.full(12, limit / np.sqrt(12)))  # |x|^2 = limit^2, every entry well within
+    check = divergence_check(limit)
     for state in states:
         beyond = not np.all(np.isfinite(state)) or np.abs(state).max() > limit
-        assert (divergence_check(limit)(state) != "") == beyond, state
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert (check(state) != "") == beyond, state
