@@ -232,7 +232,7 @@ def run(
 ) -> None:
     """Run every case of a study: one MCAP log per case and summary.csv under OUT/<study>/."""
     from quadstudy.backends import BackendError, backend_class
-    from quadstudy.run.executors import EXECUTORS
+    from quadstudy.run.executors import EXECUTORS, start_workers, stop_started_workers
 
     if backend is not None:
         if backend not in REGISTRY:
@@ -245,46 +245,54 @@ def run(
         _fail([f"--executor: unknown executor {executor!r}; one of {', '.join(EXECUTORS)}"])
     if scheduler is not None and executor != "dask":
         _fail(["--scheduler: only with --executor dask"])
-    study = _load(
-        study_file, None if yes else Limits(max_cases, max_steps), InputLimits(max_file_size, max_horizon)
-    )
-    from quadstudy.results.layout import SUMMARY_FILE
-    from quadstudy.run.runner import RunOptions, total_fallback_steps
+    if executor == "local" and jobs > 1:  # the workers' start-up runs while the study is read
+        from quadstudy.run.runner import warm_up
 
-    options = RunOptions(
-        backend=backend,
-        jobs=jobs,
-        executor=executor,
-        scheduler=scheduler,
-        resume=resume,
-        notes=study.advisories(),
-    )
-    from quadstudy.run.stop import sigterm_raises
+        start_workers(jobs, warm_up)
+    try:
+        study = _load(
+            study_file, None if yes else Limits(max_cases, max_steps), InputLimits(max_file_size, max_horizon)
+        )
+        from quadstudy.results.layout import SUMMARY_FILE
+        from quadstudy.run.runner import RunOptions, total_fallback_steps
 
-    with sigterm_raises():
-        outcomes = _run_with_progress(study, out, options)
-    for note in options.notes:
-        typer.echo(f"note: {note}", err=True)
-    for outcome in outcomes:
-        if outcome.status != "ok":
-            note = "" if outcome.expected else " (unexpected)"
-            typer.echo(f"{outcome.case_id}: {outcome.status}{note}: {outcome.message}", err=True)
-    counts = {
-        status: sum(o.status == status for o in outcomes) for status in ("ok", "diverged", "lost", "failed")
-    }
-    unexpected = sum(not o.expected for o in outcomes)
-    steps, with_fallback = total_fallback_steps(outcomes)
-    reused = sum(o.reused for o in outcomes)
-    typer.echo(
-        f"{_count(len(outcomes), 'case')}: {counts['ok']} ok, {counts['diverged']} diverged, "
-        + (f"{counts['lost']} lost, " if counts["lost"] else "")
-        + f"{counts['failed']} failed"
-        f" ({unexpected} unexpected); {steps} QP fallback steps in {with_fallback} cases"
-        + (f"; {reused} reused" if resume else "")
-        + f" -> {out / study.name / SUMMARY_FILE}"
-    )
-    if unexpected:
-        raise typer.Exit(EXIT_CASE_FAILED)
+        options = RunOptions(
+            backend=backend,
+            jobs=jobs,
+            executor=executor,
+            scheduler=scheduler,
+            resume=resume,
+            notes=study.advisories(),
+        )
+        from quadstudy.run.stop import sigterm_raises
+
+        with sigterm_raises():
+            outcomes = _run_with_progress(study, out, options)
+        for note in options.notes:
+            typer.echo(f"note: {note}", err=True)
+        for outcome in outcomes:
+            if outcome.status != "ok":
+                note = "" if outcome.expected else " (unexpected)"
+                typer.echo(f"{outcome.case_id}: {outcome.status}{note}: {outcome.message}", err=True)
+        counts = {
+            status: sum(o.status == status for o in outcomes)
+            for status in ("ok", "diverged", "lost", "failed")
+        }
+        unexpected = sum(not o.expected for o in outcomes)
+        steps, with_fallback = total_fallback_steps(outcomes)
+        reused = sum(o.reused for o in outcomes)
+        typer.echo(
+            f"{_count(len(outcomes), 'case')}: {counts['ok']} ok, {counts['diverged']} diverged, "
+            + (f"{counts['lost']} lost, " if counts["lost"] else "")
+            + f"{counts['failed']} failed"
+            f" ({unexpected} unexpected); {steps} QP fallback steps in {with_fallback} cases"
+            + (f"; {reused} reused" if resume else "")
+            + f" -> {out / study.name / SUMMARY_FILE}"
+        )
+        if unexpected:
+            raise typer.Exit(EXIT_CASE_FAILED)
+    finally:
+        stop_started_workers()
 
 
 def _run_with_progress(study, out: Path, options):

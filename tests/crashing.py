@@ -23,3 +23,9 @@ def double_or_raise_unpicklable(item: int) -> int:
         raise error
     time.sleep(0.01)
     return 2 * item
+
+
+def own_pid(_item=None) -> int:
+    """The worker's process id (a warm-up, or an item)."""
+    time.sleep(0.01)
+    return os.getpid()

@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from crashing import double_or_die, double_or_raise_unpicklable
+from crashing import double_or_die, double_or_raise_unpicklable, own_pid
 from typer.testing import CliRunner
 
 from quadstudy.analysis.summary import TIMING_COLUMNS
@@ -289,6 +289,19 @@ def test_a_pool_that_breaks_between_submissions_loses_no_unsent_item(monkeypatch
     monkeypatch.setattr(ProcessPoolExecutor, "submit", submit_breaking_once)
     results = dict(executors.processes(abs, [-i for i in range(8)], jobs=1))
     assert results == {i: i for i in range(8)}
+
+
+def test_workers_started_ahead_run_the_items_and_unused_ones_are_ended():
+    """``start_workers`` spawns the pool that the next ``processes`` run of as many workers takes
+    over (the items run in the processes that ran the warm-up); a pool no run takes is ended."""
+    executors.start_workers(2, own_pid)
+    started = set(executors._STARTED[2]._processes)  # the pids of the workers spawned
+    ran_in = set(dict(executors.processes(own_pid, list(range(8)), jobs=2)).values())
+    assert not executors._STARTED and len(started) == 2 and ran_in <= started
+    executors.start_workers(2, own_pid)
+    unused = list(executors._STARTED[2]._processes.values())
+    executors.stop_started_workers()
+    assert not executors._STARTED and unused and all(not process.is_alive() for process in unused)
 
 
 def test_schema_describes_study_files():

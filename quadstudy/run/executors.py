@@ -10,7 +10,9 @@ results are consumed (written) as they come.
   (``single_threaded_blas``).
 - ``processes``: a ``concurrent.futures.ProcessPoolExecutor`` of ``jobs`` spawned workers (spawn: no
   solver state or threads are inherited through fork; each worker builds its own solver objects),
-  sent up to ``MAX_CHUNK`` items per task (the window counts tasks).
+  sent up to ``MAX_CHUNK`` items per task (the window counts tasks). A spawned worker spends most
+  of a second importing; ``start_workers`` spawns them ahead, so that this start-up overlaps what
+  this process does meanwhile (reading the study), and ``processes`` takes them over.
   Workers run BLAS on one thread (unless the environment says otherwise): the matrices are small,
   and several processes each spinning a BLAS thread pool on the same cores run slower than one
   process (docs/measurements.md, "Threads").
@@ -109,19 +111,42 @@ def _exit_with_parent(parent: int) -> None:
     os._exit(1)
 
 
+#: Pools spawned ahead by ``start_workers``, by worker count, until ``processes`` takes one.
+_STARTED: dict[int, ProcessPoolExecutor] = {}
+
+
+def start_workers(jobs: int, warm_up: Callable[[], Any]) -> None:
+    """Spawn the ``jobs`` workers of the next ``processes`` run of as many now, each task running
+    ``warm_up`` (a picklable function: the imports the items will need), so that their start-up runs
+    while this process goes on. ``stop_started_workers`` ends them if no run takes them."""
+    if jobs not in _STARTED:
+        _STARTED[jobs] = pool = _new_pool(jobs)
+        for _ in range(jobs):
+            pool.submit(warm_up)
+
+
+def stop_started_workers() -> None:
+    """End the workers ``start_workers`` spawned that no ``processes`` run took over (at once: a
+    study that fails to load need not wait for their imports)."""
+    while _STARTED:
+        _, pool = _STARTED.popitem()
+        _end_workers(pool)
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _new_pool(jobs: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(
+        max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker
+    )
+
+
 def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int, Any]]:
     """Run ``function`` over ``items`` in ``jobs`` worker processes (see the module docstring), a few
-    items per task (``chunk_size``)."""
-
-    def new_pool() -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(
-            max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker
-        )
-
+    items per task (``chunk_size``); the workers ``start_workers`` spawned for ``jobs``, if any."""
     task, size = functools.partial(_run_chunk, function), chunk_size(len(items), jobs)
     window, pending, cursor = 2 * jobs, {}, 0
     suspects: list[int] = []  # items in flight when a worker died: each runs again, alone
-    pool = new_pool()
+    pool = _STARTED.pop(jobs, None) or _new_pool(jobs)
     stopped = True
     try:
         while cursor < len(items) or pending or suspects:
@@ -145,7 +170,7 @@ def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int,
                 pending.clear()
                 _end_workers(pool)  # also a worker it started for a task submitted as it broke
                 pool.shutdown(wait=False, cancel_futures=True)
-                pool = new_pool()
+                pool = _new_pool(jobs)
             yield from _settle(outcomes, suspects)
         stopped = False
     finally:

@@ -310,6 +310,15 @@ def _results(cases: list[CaseSpec], options: RunOptions, client) -> Iterator[tup
     return executors.inline(compute_case, cases)
 
 
+def warm_up() -> None:
+    """What a worker process imports before its first case (``executors.start_workers``): the
+    simulator (with this module), the MPC and the default QP backend."""
+    import quadstudy.controllers.mpc.controller  # noqa: F401
+    from quadstudy.backends import DEFAULT_BACKEND, backend_class
+
+    backend_class(DEFAULT_BACKEND)
+
+
 def _dask_client(options: RunOptions):
     if not options.scheduler:
         raise executors.ExecutorError("--executor dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
