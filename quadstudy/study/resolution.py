@@ -31,12 +31,20 @@ def full_overrides(params: QuadParams) -> ParameterOverrides:
     return ParameterOverrides(**{**asdict(params), "principal_inertias": params.principal_inertia})
 
 
+@lru_cache(maxsize=1024)
+def model_vehicle(overrides: ParameterOverrides, plant: QuadParams) -> QuadParams:
+    """``overrides`` applied to ``plant``: the vehicle an MPC models. Cached (both are frozen): the cases
+    of a sweep share a few, and ``apply`` (a dump and a ``dataclasses.replace``) was a quarter of the
+    time of expanding a 2,000-case sweep."""
+    return overrides.apply(plant)
+
+
 def resolve_controller(controller, plant: QuadParams):
     """The controller spec with its model vehicle (MPC) and its input bound resolved: ``hover`` is
     m g / 4 of the vehicle the controller models (the MPC's model, a PID's plant)."""
     update, model = {}, plant
     if controller.kind == "mpc":
-        model = controller.model_parameters.apply(plant)
+        model = model_vehicle(controller.model_parameters, plant)
         update["model_parameters"] = full_overrides(model)
     if getattr(controller, "input_bound", None) == "hover":
         update["input_bound"] = model.hover_thrust_per_rotor
@@ -56,7 +64,7 @@ def resolve_tracking_limit(limit, plant, controller):
 def resolved_fields(parameters: ParameterOverrides, controller, plant, tracking_limit) -> dict:
     """The case fields that resolution fills in, from the case's ``parameters``, ``controller``,
     ``plant`` and ``tracking_limit``."""
-    vehicle = parameters.apply(QuadParams())
+    vehicle = parameters.parameters()  # apply(QuadParams()), cached
     return {
         "parameters": full_overrides(vehicle),
         "controller": resolve_controller(controller, vehicle),
