@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterable, Iterator
 from contextlib import closing, nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -43,7 +44,9 @@ from quadstudy.run import executors
 from quadstudy.run.simulate import simulate
 from quadstudy.run.stop import RunStopped, Terminated
 from quadstudy.study.case import CaseSpec, definition_hash
-from quadstudy.study.definition import Study
+
+if TYPE_CHECKING:  # a worker process needs no study reading (YAML, the study file's models)
+    from quadstudy.study.definition import Study
 
 #: The MCAP metadata record that lets ``resume`` reuse a log: case_hash, summary_row (JSON).
 RUN_RECORD = "quadstudy.run"
