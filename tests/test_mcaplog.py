@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -9,14 +10,16 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import orjson
 import pytest
 from mcap.reader import make_reader
 
 from quadstudy.results import mcaplog
 from quadstudy.results.atomic import OutputError
-from quadstudy.results.jsonrows import json_rows
+from quadstudy.results.jsonrows import TopicRows, fill_topics, token_array
 from quadstudy.results.mcaplog import (
     TOPIC_SCHEMAS,
+    encode_case_log,
     read_case_log,
     to_trajectory,
     write_case_log,
@@ -316,7 +319,7 @@ def test_row_template_writes_json_that_reads_back_every_float_exactly():
     rows = np.array(
         [[1e-5, 1e300, -0.0, 5e-324, 0.1 + 0.2, 3.0], [-1.5e-300, 2.0**53 + 2, 1 / 3, -7.0, 1e16, 0.0]]
     )
-    messages = json_rows(mcaplog._row_template(names), rows)
+    messages = fill_topics(len(rows), [TopicRows("/t", mcaplog._row_template(names), token_array(rows))])
     for message, row in zip(messages, rows.tolist(), strict=False):
         back = json.loads(message, parse_constant=reject_constant)
         assert list(back) == list(names) and list(back.values()) == row
@@ -334,3 +337,69 @@ def test_topic_rows_parse_alike_with_or_without_nan_tokens():
     for columns in (strict, loose):
         assert np.isnan(columns["cost"][0]) and columns["cost"][1] == 0.1
         assert columns["step"].tolist() == [0, 1]
+
+
+def _all_caches(*modules) -> list:
+    """The functools caches of ``modules``' functions (their per-process parts of a log)."""
+    return [f for m in modules for f in vars(m).values() if callable(getattr(f, "cache_clear", None))]
+
+
+def _captured_mcap_call(monkeypatch, encode) -> tuple:
+    """The arguments ``encode()`` hands ``mcap_bytes``, and the bytes it returns."""
+    calls = []
+    real = mcaplog.mcap_bytes
+    monkeypatch.setattr(mcaplog, "mcap_bytes", lambda *a, **k: calls.append((a, k)) or real(*a, **k))
+    data = encode()
+    monkeypatch.undo()
+    return calls[0], data
+
+
+def test_a_log_has_the_same_bytes_from_fresh_and_from_warm_per_process_caches():
+    """The schema and channel records, the Header, the versions record, the airframe, the sample
+    stamps, the message order and the repeated templates are kept per process: a log written from
+    them is the log written from scratch, also after logs of other lengths and vehicles."""
+    from quadstudy.results import jsonrows, mcapfile, scene
+
+    caches = _all_caches(mcaplog, mcapfile, scene, jsonrows)
+    assert len(caches) >= 8
+    definition = {**DEFINITION, "parameters": {"mass": 1.5, "arm_length": 0.3}}
+    for cache in caches:
+        cache.cache_clear()
+    fresh = [encode_case_log(make_trajectory(n), definition, VERSIONS) for n in (101, 7)]
+    encode_case_log(make_trajectory(50, measurement=False), DEFINITION, {"numpy": "0"})
+    warm = [encode_case_log(make_trajectory(n), definition, VERSIONS) for n in (101, 7)]
+    assert fresh == warm
+
+
+def test_messages_handed_over_in_any_order_give_the_same_file(monkeypatch):
+    """encode_case_log hands the messages over sample by sample, mcap_bytes sorts them into file order
+    (by log time, then channel): handed over channel by channel (the order of the mcap Writer's
+    callers) the file is the same, also when samples share a time (then sample order is not file order)."""
+    from quadstudy.results.mcapfile import Messages
+
+    repeated = make_trajectory(20)
+    repeated.time = np.repeat(np.arange(10) * 0.2, 2)
+    for traj in (make_trajectory(30), repeated):
+        ((channels, messages, records), kwargs), data = _captured_mcap_call(
+            monkeypatch, lambda t=traj: encode_case_log(t, DEFINITION, VERSIONS)
+        )
+        by_channel = np.argsort(messages.channel, kind="stable")
+        reordered = Messages(
+            messages.channel[by_channel],
+            messages.log_time_ns[by_channel],
+            messages.sequence[by_channel],
+            [messages.payloads[i] for i in by_channel.tolist()],
+        )
+        assert mcaplog.mcap_bytes(channels, reordered, records, **kwargs) == data
+    reader = make_reader(io.BytesIO(data), validate_crcs=True)
+    order = [(m.log_time, m.channel_id) for _, _, m in reader.iter_messages(log_time_order=False)]
+    assert order == sorted(order)
+
+
+def test_every_message_is_the_text_orjson_gives_its_object():
+    """Filled from templates and number tokens, each message is still exactly orjson's compact JSON of
+    what it holds (shortest round-trip floats, fields in schema order): also the scene's."""
+    data = encode_case_log(make_trajectory(40), DEFINITION, VERSIONS)
+    payloads = [m.data for _, _, m in make_reader(io.BytesIO(data), validate_crcs=True).iter_messages()]
+    assert len(payloads) == 40 * 9 + 1  # 6 data topics, 3 scene topics per sample, the paths once
+    assert all(orjson.dumps(orjson.loads(p)) == p for p in payloads)

@@ -177,19 +177,16 @@ def test_a_file_of_many_chunks_reads_back_through_its_indexes_as_through_a_strea
     path = tmp_path / "long.mcap"
     path.write_bytes(
         mcapfile.mcap_bytes(
-            [
-                mcapfile.ChannelMessages(
-                    "/a",
-                    "a",
-                    "jsonschema",
-                    b"{}",
-                    "json",
-                    [0, 5, 5, 9],
-                    [0, 1, 2, 3],
-                    [b'{"v":%d}' % i for i in range(4)],
-                ),
-                mcapfile.ChannelMessages("/b", "b", "jsonschema", b"{}", "json", [5], [0], [b"{}"]),
-            ],
+            (
+                mcapfile.ChannelDefinition("/a", "a", "jsonschema", b"{}", "json"),
+                mcapfile.ChannelDefinition("/b", "b", "jsonschema", b"{}", "json"),
+            ),
+            mcapfile.Messages(  # channel by channel: the file has them in log-time order
+                np.array([1, 1, 1, 1, 2]),
+                np.array([0, 5, 5, 9, 5]),
+                np.array([0, 1, 2, 3, 0]),
+                [b'{"v":%d}' % i for i in range(4)] + [b"{}"],
+            ),
             {"m": {"k": "v"}},
             library="test",
             chunk_size=60,

@@ -1,15 +1,17 @@
-"""JSON messages from a %-template and columns of values: all rows of a topic in one ``bytes %``.
+"""JSON messages from %-templates and columns of values: every message of every row in one ``bytes %``.
 
 ``float.__repr__`` through a template costs ~0.25 us per number; orjson writes a whole float64 array
-(shortest round-trip text, so every value reads back exactly) in one C call. The numbers' texts
-(tokens) of every row, side by side, then fill the template repeated once per row (rows separated by
-a newline, which compact JSON never holds) in one ``%``, split into the messages. Valid JSON only for
-finite numbers (callers check) and templates whose slots are ``%s`` in value positions.
+(shortest round-trip text, so every value reads back exactly, the same text as for Python floats) in
+one C call. The numbers' texts (tokens) of every row, side by side, then fill the templates repeated
+once per row (messages separated by a newline, which compact JSON never holds) in one ``%``, split
+into the messages. Valid JSON only for finite numbers (callers check) and templates whose slots are
+``%s`` in value positions.
 """
 
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import numpy as np
 import orjson
@@ -25,37 +27,38 @@ def number_tokens(values: np.ndarray) -> list[bytes]:
     return orjson.dumps(values, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
 
 
-def value_tokens(values: list) -> list[bytes]:
-    """The JSON text of each of a list of numbers, booleans and None (null)."""
-    return orjson.dumps(values)[1:-1].split(b",") if values else []
+def token_array(values: np.ndarray) -> np.ndarray:
+    """An object array of ``values``' shape holding each entry's JSON text (``number_tokens``)."""
+    values = np.asarray(values)
+    return np.fromiter(number_tokens(values), dtype=object, count=values.size).reshape(values.shape)
 
 
-def side_by_side(rows: int, *columns: list[bytes] | np.ndarray) -> list[bytes]:
-    """Row-major tokens of ``columns`` side by side: each holds ``rows`` rows of its own width (tokens
-    in row-major order, or an object array of shape (rows, width))."""
+class TopicRows(NamedTuple):
+    """A topic's messages, one per row: its %-template and the (K, slots) object array of the JSON
+    tokens that fill it."""
+
+    topic: str
+    template: bytes
+    tokens: np.ndarray
+
+
+def fill_topics(rows: int, topics: list[TopicRows]) -> list[bytes]:
+    """Every topic's message of each of ``rows`` rows, row by row (``rows * len(topics)`` messages,
+    row-major), in one ``%`` and one split."""
     if rows == 0:
         return []
-    blocks = [np.asarray(column, dtype=object).reshape(rows, -1) for column in columns]
-    return np.concatenate(blocks, axis=1).reshape(-1).tolist()
+    tokens = np.concatenate([topic.tokens.reshape(rows, -1) for topic in topics], axis=1)
+    filled = _repeated(tuple(topic.template for topic in topics), rows) % tuple(tokens.reshape(-1).tolist())
+    return filled.split(_ROW_END)
 
 
-def fill_rows(template: bytes, rows: int, tokens: list[bytes]) -> list[bytes]:
-    """``template % row`` for each of ``rows`` consecutive rows of ``tokens`` (row-major)."""
-    if rows == 0:
-        return []
-    return (_repeated(template, rows) % tuple(tokens)).split(_ROW_END)
+def fill_list(template: bytes, rows: int, tokens: list[bytes]) -> bytes:
+    """The JSON array of ``template % row`` for each of ``rows`` consecutive rows of ``tokens``."""
+    return b"[" + (b",".join([template] * rows) % tuple(tokens)) + b"]"
 
 
-def json_rows(template: bytes, *arrays: np.ndarray) -> list[bytes]:
-    """``template % row`` for each row k of the (K, n_i) numeric ``arrays`` side by side (K messages)."""
-    rows = len(arrays[0])
-    columns = [number_tokens(array) for array in arrays if array.size]
-    tokens = columns[0] if len(columns) == 1 else side_by_side(rows, *columns) if columns else []
-    return fill_rows(template, rows, tokens)
-
-
-@functools.lru_cache(maxsize=128)
-def _repeated(template: bytes, rows: int) -> bytes:
-    if _ROW_END in template:
+@functools.lru_cache(maxsize=16)  # a sweep's cases share a few sample counts (K = 1000: ~3 MB)
+def _repeated(templates: tuple[bytes, ...], rows: int) -> bytes:
+    if any(_ROW_END in template for template in templates):
         raise ValueError("a message template must be compact JSON, without a newline")
-    return _ROW_END.join([template] * rows)
+    return _ROW_END.join(templates * rows)

@@ -1,4 +1,4 @@
-"""An MCAP file written in one pass from whole per-channel message lists (the bulk twin of
+"""An MCAP file written in one pass from all its messages at once (the bulk twin of
 ``mcap.writer.Writer``, which costs ~50 us of Python per ``add_message``).
 
 The file has the layout ``mcap.writer.Writer(compression=ZSTD, enable_data_crcs=True).finish()``
@@ -10,8 +10,11 @@ summary CRC. Channels with the same schema (name, encoding and data) share one S
 ``Writer.register_schema`` lets them.
 
 Per message the work is a few numpy operations over all messages at once (their headers are one
-structured array); the schema and channel records, the same in every file with the same channels,
-are encoded once per process (``_layout``). Structural records go through ``mcap.records``.
+structured array, the message indexes one sorted array); the schema and channel records, the same in
+every file with the same channels, are encoded once per process (``_layout``), as are the Header and
+any Metadata record seen before (the versions). The other records are packed by ``struct`` to the
+bytes ``mcap.records`` writes. CRCs are ISA-L's (``isal``, the same CRC-32 as zlib's, ~15x faster)
+when it is installed.
 """
 
 from __future__ import annotations
@@ -19,25 +22,18 @@ from __future__ import annotations
 import functools
 import struct
 import threading
-import zlib
 from dataclasses import dataclass
 
 import numpy as np
 import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import (
-    Channel,
-    Chunk,
-    ChunkIndex,
-    DataEnd,
-    Footer,
-    Header,
-    MetadataIndex,
-    Schema,
-    Statistics,
-    SummaryOffset,
-)
+from mcap.records import Channel, Schema
+
+try:
+    from isal.isal_zlib import crc32  # the same CRC-32 as zlib's, ~15x faster (PCLMUL)
+except ImportError:  # installed without isal: zlib's own
+    from zlib import crc32
 
 MAGIC = b"\x89MCAP0\r\n"
 CHUNK_SIZE = 1024 * 1024  # the mcap Writer's default
@@ -56,26 +52,45 @@ _MESSAGE_HEADER = np.dtype(
         ("publish", "<u8"),
     ]
 )
+_ID_PAIR = np.dtype([("id", "<u2"), ("value", "<u8")])  # an entry of a uint16 -> uint64 map
+_ZSTD = b"zstd"
+_RECORD_HEADER = struct.Struct("<BQ")  # opcode, length of the rest
+_U4 = struct.Struct("<I")
+_MESSAGE_INDEX = struct.Struct("<BQHI")  # opcode, length, channel id, byte length of the entries
+_METADATA_INDEX = struct.Struct("<QQ")  # offset, length (the name follows)
+_STATISTICS = struct.Struct("<QHIIIIQQI")  # counts, start and end times, byte length of the channel counts
+_CHUNK = struct.Struct("<QQQII4sQ")  # times, uncompressed size and CRC, compression, compressed size
+_CHUNK_INDEX = struct.Struct("<QQQQI")  # times, chunk offset and length, byte length of the index offsets
+_CHUNK_INDEX_TAIL = struct.Struct("<QI4sQQ")  # message index length, compression, compressed/uncompressed
+_SUMMARY_OFFSET = struct.Struct("<BQQ")  # group opcode, start, length
+_FOOTER_HEAD = struct.Struct("<BQQQ")  # opcode, length 20, summary start, summary offset start
 
 
 @dataclass(frozen=True)
-class ChannelMessages:
-    """One channel and all its messages. log_time_ns: (M,) int ns (also the publish time);
-    sequence: (M,) ints; payloads: M encoded messages."""
+class ChannelDefinition:
+    """What a channel's Schema and Channel records hold."""
 
     topic: str
     schema_name: str
     schema_encoding: str
     schema_data: bytes
     message_encoding: str
-    log_time_ns: list[int]
-    sequence: list[int]
-    payloads: list[bytes]
 
-    def definition(self) -> tuple[str, str, str, bytes, str]:
-        """What the channel's Schema and Channel records hold (topic, schema name, schema encoding,
-        schema data, message encoding)."""
-        return self.topic, self.schema_name, self.schema_encoding, self.schema_data, self.message_encoding
+
+@dataclass(frozen=True)
+class Messages:
+    """The messages of a file, in any order: the file holds them sorted by log time, ties in channel
+    order, then in this order (a file's messages are usually given channel by channel, or sample by
+    sample, already in file order).
+
+    channel: (M,) ints, the channel's id (its place in the file's channel list, from 1);
+    log_time_ns: (M,) int ns (also the publish time); sequence: (M,) ints; payloads: M encoded messages.
+    """
+
+    channel: np.ndarray
+    log_time_ns: np.ndarray
+    sequence: np.ndarray
+    payloads: list[bytes]
 
 
 @dataclass(frozen=True)
@@ -88,53 +103,63 @@ class _Layout:
 
 
 @functools.lru_cache(maxsize=32)
-def _layout(definitions: tuple[tuple[str, str, str, bytes, str], ...]) -> _Layout:
+def _layout(channels: tuple[ChannelDefinition, ...]) -> _Layout:
     schema_ids: dict[tuple[str, str, bytes], int] = {}
     schemas, builder = RecordBuilder(), RecordBuilder()
-    for _, name, encoding, data, _ in definitions:
-        if (name, encoding, data) not in schema_ids:
-            schema_ids[name, encoding, data] = len(schema_ids) + 1
-            Schema(len(schema_ids), data, encoding, name).write(schemas)
-    for i, (topic, name, encoding, data, message_encoding) in enumerate(definitions):
-        Channel(i + 1, topic, message_encoding, {}, schema_ids[name, encoding, data]).write(builder)
+    for channel in channels:
+        schema = channel.schema_name, channel.schema_encoding, channel.schema_data
+        if schema not in schema_ids:
+            schema_ids[schema] = len(schema_ids) + 1
+            Schema(len(schema_ids), channel.schema_data, channel.schema_encoding, channel.schema_name).write(
+                schemas
+            )
+    for i, channel in enumerate(channels):
+        schema_id = schema_ids[channel.schema_name, channel.schema_encoding, channel.schema_data]
+        Channel(i + 1, channel.topic, channel.message_encoding, {}, schema_id).write(builder)
     schema_records = schemas.end()
     return _Layout(schema_records + builder.end(), len(schema_records), len(schema_ids))
 
 
 def mcap_bytes(
-    channels: list[ChannelMessages],
+    channels: tuple[ChannelDefinition, ...],
+    messages: Messages,
     metadata: dict[str, dict[str, str]],
     library: str,
     chunk_size: int = CHUNK_SIZE,
 ) -> bytes:
-    """The whole MCAP file: messages of every channel merged in log-time order (ties in channel
-    order, then message order), ``metadata`` records in their order."""
-    for channel in channels:
-        if not len(channel.log_time_ns) == len(channel.sequence) == len(channel.payloads):
-            raise ValueError(f"{channel.topic}: log times, sequence numbers and payloads differ in length")
-    layout = _layout(tuple(channel.definition() for channel in channels))
-    ids, times, sequences, payloads = _merged(channels)
+    """The whole MCAP file of ``channels`` (ids 1, 2, ...) and ``messages`` (in file order: see
+    ``Messages``), ``metadata`` records in their order. ValueError when the messages' arrays differ in
+    length or name a channel that is not there."""
+    layout = _layout(tuple(channels))
+    ids, times, sequences, payloads = _file_order(messages, len(channels))
     out = _Output()
     out.write(MAGIC)
-    out.record(Header(profile="", library=library))
+    out.write(_header_record(library))
     chunk_indexes = [out.chunk(part) for part in _chunks(ids, times, sequences, payloads, layout, chunk_size)]
     metadata_indexes = []
     for name, record in metadata.items():
         offset = out.tell()
         out.write(_metadata_record(name, record))
-        metadata_indexes.append(MetadataIndex(offset, out.tell() - offset, name))
-    out.record(DataEnd(out.data_crc))
+        metadata_indexes.append(
+            _record(Opcode.METADATA_INDEX, _METADATA_INDEX.pack(offset, out.tell() - offset), _string(name))
+        )
+    out.write(_record(Opcode.DATA_END, _U4.pack(out.data_crc)))
     counts = np.bincount(ids, minlength=len(channels) + 1)
-    statistics = Statistics(
-        attachment_count=0,
-        channel_count=len(channels),
-        channel_message_counts={i: int(n) for i, n in enumerate(counts.tolist()) if n},
-        chunk_count=len(chunk_indexes),
-        message_count=len(payloads),
-        message_end_time=int(times.max()) if len(times) else 0,
-        message_start_time=int(times.min()) if len(times) else 0,
-        metadata_count=len(metadata_indexes),
-        schema_count=layout.schema_count,
+    present = np.flatnonzero(counts)
+    statistics = _record(
+        Opcode.STATISTICS,
+        _STATISTICS.pack(
+            len(payloads),
+            layout.schema_count,
+            len(channels),
+            0,  # attachments
+            len(metadata_indexes),
+            len(chunk_indexes),
+            int(times.min()) if len(times) else 0,
+            int(times.max()) if len(times) else 0,
+            10 * len(present),
+        ),
+        _id_pairs(present, counts[present]),
     )
     groups = [
         (Opcode.STATISTICS, [statistics]),
@@ -146,25 +171,31 @@ def mcap_bytes(
     return out.getvalue()
 
 
-def _merged(channels: list[ChannelMessages]) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[bytes]]:
-    """Channel ids, log times, sequence numbers (int64 arrays) and payloads of every message in file
-    order (a stable sort by log time, then channel id)."""
-    counts = [len(c.payloads) for c in channels]
-    ids = np.repeat(np.arange(1, len(channels) + 1, dtype=np.int64), counts)
-    times = np.concatenate([np.asarray(c.log_time_ns, dtype=np.int64) for c in channels] or [[]])
-    sequences = np.concatenate([np.asarray(c.sequence, dtype=np.int64) for c in channels] or [[]])
+def _file_order(messages: Messages, channel_count: int):
+    """Channel ids, log times, sequence numbers (int64 arrays) and payloads of ``messages`` in file
+    order: a stable sort by log time, then channel id."""
+    ids = np.asarray(messages.channel, dtype=np.int64).reshape(-1)
+    times = np.asarray(messages.log_time_ns, dtype=np.int64).reshape(-1)
+    sequences = np.asarray(messages.sequence, dtype=np.int64).reshape(-1)
+    payloads = messages.payloads
+    if not len(ids) == len(times) == len(sequences) == len(payloads):
+        raise ValueError(
+            "the messages' channel ids, log times, sequence numbers and payloads differ in length"
+        )
+    if len(ids) and not (1 <= ids.min() and ids.max() <= channel_count):
+        raise ValueError(f"a message's channel id is not one of the {channel_count} channels' (1, 2, ...)")
     order = np.lexsort((ids, times))
-    payloads = [p for c in channels for p in c.payloads]
+    if (np.diff(order) == 1).all():  # given in file order: nothing to move
+        return ids, times, sequences, list(payloads)
     return ids[order], times[order], sequences[order], [payloads[i] for i in order.tolist()]
 
 
 @dataclass
 class _ChunkPart:
-    preamble: bytes  # schema and channel records at its start (the first chunk only)
-    messages: bytes  # the Message records
+    data: bytes  # the uncompressed records: schema and channel records (first chunk only), messages
     start: int
     end: int
-    indexes: list[tuple[int, np.ndarray]]  # (channel id, (n, 2) log times and offsets in the chunk)
+    indexes: list[tuple[int, bytes]]  # (channel id, its MessageIndex record), in id order
 
 
 def _chunks(ids, times, sequences, payloads, layout: _Layout, chunk_size: int):
@@ -175,15 +206,13 @@ def _chunks(ids, times, sequences, payloads, layout: _Layout, chunk_size: int):
     while first < len(payloads):
         ends = len(preamble) + np.cumsum(sizes[first:])
         last = first + max(1, int(np.searchsorted(ends, chunk_size, side="right")))
-        parts: list[bytes] = [b""] * (2 * (last - first))
-        parts[0::2], parts[1::2] = headers[first:last], payloads[first:last]
-        offsets = ends[: last - first] - sizes[first:last]
+        parts: list[bytes] = [preamble] * (2 * (last - first) + 1)
+        parts[1::2], parts[2::2] = headers[first:last], payloads[first:last]
         yield _ChunkPart(
-            preamble,
             b"".join(parts),
             int(times[first:last].min()),
             int(times[first:last].max()),
-            _message_indexes(ids[first:last], times[first:last], offsets),
+            _message_indexes(ids[first:last], times[first:last], ends[: last - first] - sizes[first:last]),
         )
         first, preamble = last, b""
 
@@ -195,14 +224,24 @@ def _message_headers(ids, times, sequences, sizes) -> list[bytes]:
     headers["length"] = sizes - 1 - 8  # the record length excludes opcode and length
     headers["channel"], headers["sequence"] = ids, sequences
     headers["log"] = headers["publish"] = times
-    blob, size = headers.tobytes(), _MESSAGE_HEADER.itemsize
-    return [blob[i : i + size] for i in range(0, len(blob), size)]
+    return headers.view(f"V{_MESSAGE_HEADER.itemsize}").tolist()  # void items are bytes
 
 
-def _message_indexes(ids: np.ndarray, times: np.ndarray, offsets: np.ndarray) -> list[tuple[int, np.ndarray]]:
-    """Per channel in the chunk, in id order: its messages' (log time, offset) pairs."""
-    entries = np.column_stack((times, offsets)).astype("<u8")
-    return [(int(channel), entries[ids == channel]) for channel in np.unique(ids).tolist()]
+def _message_indexes(ids: np.ndarray, times: np.ndarray, offsets: np.ndarray) -> list[tuple[int, bytes]]:
+    """Per channel in the chunk, in id order, its MessageIndex record: its messages' little-endian
+    uint64 (log time, offset in the chunk) pairs in file order."""
+    order = np.argsort(ids, kind="stable")
+    entries = np.empty((len(ids), 2), dtype="<u8")
+    entries[:, 0], entries[:, 1] = times[order], offsets[order]
+    data, counts = entries.tobytes(), np.bincount(ids).tolist()
+    indexes, start = [], 0
+    for channel, count in enumerate(counts):
+        if count:
+            body = data[start : start + 16 * count]
+            header = _MESSAGE_INDEX.pack(Opcode.MESSAGE_INDEX, 6 + len(body), channel, len(body))
+            indexes.append((channel, header + body))
+            start += len(body)
+    return indexes
 
 
 class _Output:
@@ -220,88 +259,90 @@ class _Output:
         self._parts.append(data)
         self._size += len(data)
         if crc:
-            self.data_crc = zlib.crc32(data, self.data_crc)
+            self.data_crc = crc32(data, self.data_crc)
 
-    def record(self, record) -> int:
-        """Write one ``mcap.records`` record; its length in bytes."""
-        builder = RecordBuilder()
-        record.write(builder)
-        data = builder.end()
-        self.write(data)
-        return len(data)
-
-    def chunk(self, part: _ChunkPart) -> ChunkIndex:
-        data = part.preamble + part.messages
-        compressed = _compressor().compress(data)
-        start = self.tell()
-        length = self.record(
-            Chunk(
-                compression="zstd",
-                data=compressed,
-                message_end_time=part.end,
-                message_start_time=part.start,
-                uncompressed_crc=zlib.crc32(data),
-                uncompressed_size=len(data),
-            )
-        )
-        index_start, offsets = self.tell(), {}
-        for channel_id, entries in part.indexes:
-            offsets[channel_id] = self.tell()
-            self.write(_message_index(channel_id, entries))
-        return ChunkIndex(
-            chunk_length=length,
-            chunk_start_offset=start,
-            compression="zstd",
-            compressed_size=len(compressed),
-            message_end_time=part.end,
-            message_index_length=self.tell() - index_start,
-            message_index_offsets=offsets,
-            message_start_time=part.start,
-            uncompressed_size=len(data),
+    def chunk(self, part: _ChunkPart) -> bytes:
+        """Write one Chunk record and its MessageIndex records; its ChunkIndex record."""
+        compressed = _compressor().compress(part.data)
+        start, size = self.tell(), len(part.data)
+        head = _CHUNK.pack(part.start, part.end, size, crc32(part.data), len(_ZSTD), _ZSTD, len(compressed))
+        self.write(_record_header(Opcode.CHUNK, len(head) + len(compressed)) + head)
+        self.write(compressed)
+        length, index_start, offsets = self.tell() - start, self.tell(), []
+        for channel_id, index in part.indexes:
+            offsets.append((channel_id, self.tell()))
+            self.write(index)
+        ids, positions = zip(*offsets, strict=True) if offsets else ((), ())
+        return _record(
+            Opcode.CHUNK_INDEX,
+            _CHUNK_INDEX.pack(part.start, part.end, start, length, 10 * len(offsets)),
+            _id_pairs(ids, positions),
+            _CHUNK_INDEX_TAIL.pack(self.tell() - index_start, len(_ZSTD), _ZSTD, len(compressed), size),
         )
 
-    def summary(self, layout: _Layout, groups) -> None:
+    def summary(self, layout: _Layout, groups: list[tuple[int, list[bytes]]]) -> None:
         """The summary section: ``layout``'s schema and channel groups, then ``groups`` (opcode,
         records), the SummaryOffsets and the Footer with the summary CRC."""
-        summary_start, builder = self.tell(), RecordBuilder()
+        summary_start = self.tell()
         channels_start = summary_start + layout.schema_bytes
         offsets = [
-            SummaryOffset(Opcode.SCHEMA, summary_start, layout.schema_bytes),
-            SummaryOffset(Opcode.CHANNEL, channels_start, len(layout.records) - layout.schema_bytes),
+            (Opcode.SCHEMA, summary_start, layout.schema_bytes),
+            (Opcode.CHANNEL, channels_start, len(layout.records) - layout.schema_bytes),
         ]
-        rest_start = summary_start + len(layout.records)
+        records, position = [layout.records], summary_start + len(layout.records)
         for opcode, group in groups:
-            group_start = builder.count
-            for record in group:
-                record.write(builder)
-            offsets.append(SummaryOffset(opcode, rest_start + group_start, builder.count - group_start))
-        offset_start = rest_start + builder.count
-        for offset in offsets:
-            offset.write(builder)
-        rest = builder.end()
-        crc = zlib.crc32(
-            struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offset_start),
-            zlib.crc32(rest, zlib.crc32(layout.records)),
-        )
-        self.write(layout.records, crc=False)
-        self.write(rest, crc=False)
-        self.record(Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc))
+            length = sum(map(len, group))
+            offsets.append((opcode, position, length))
+            records += group
+            position += length
+        records += [_record(Opcode.SUMMARY_OFFSET, _SUMMARY_OFFSET.pack(*offset)) for offset in offsets]
+        footer_head = _FOOTER_HEAD.pack(Opcode.FOOTER, 20, summary_start, position)
+        summary = b"".join(records)
+        self.write(summary, crc=False)
+        self.write(footer_head + _U4.pack(crc32(footer_head, crc32(summary))), crc=False)
         self.write(MAGIC, crc=False)
 
     def getvalue(self) -> bytes:
         return b"".join(self._parts)
 
 
+@functools.lru_cache(maxsize=8)
+def _header_record(library: str) -> bytes:
+    """The Header record (empty profile), the same in every file this process writes."""
+    return _record(Opcode.HEADER, _string(""), _string(library))
+
+
+def _record(opcode: int, *body: bytes) -> bytes:
+    """A record: opcode, uint64 length, the ``body`` parts."""
+    data = b"".join(body)
+    return _record_header(opcode, len(data)) + data
+
+
+def _record_header(opcode: int, length: int) -> bytes:
+    return _RECORD_HEADER.pack(opcode, length)
+
+
+def _id_pairs(ids, values) -> bytes:
+    """A uint16 -> uint64 map's entries (its byte length written before it by the caller)."""
+    pairs = np.empty(len(ids), dtype=_ID_PAIR)
+    pairs["id"], pairs["value"] = ids, values
+    return pairs.tobytes()
+
+
 def _metadata_record(name: str, record: dict[str, str]) -> bytes:
     """A Metadata record: its name, then its str -> str map (each string length-prefixed, UTF-8)."""
-    entries = b"".join(_string(text) for pair in record.items() for text in pair)
-    body = _string(name) + struct.pack("<I", len(entries)) + entries
-    return struct.pack("<BQ", Opcode.METADATA, len(body)) + body
+    return _packed_metadata(name, tuple(record.items()))
+
+
+@functools.lru_cache(maxsize=16)  # the records every file of a process holds (versions) packed once
+def _packed_metadata(name: str, items: tuple[tuple[str, str], ...]) -> bytes:
+    entries = b"".join(_string(text) for pair in items for text in pair)
+    return _record(Opcode.METADATA, _string(name), _U4.pack(len(entries)), entries)
 
 
 def _string(text: str) -> bytes:
     data = text.encode()
-    return struct.pack("<I", len(data)) + data
+    return _U4.pack(len(data)) + data
 
 
 def _compressor() -> zstandard.ZstdCompressor:
@@ -309,9 +350,3 @@ def _compressor() -> zstandard.ZstdCompressor:
     if not hasattr(_COMPRESSORS, "zstd"):
         _COMPRESSORS.zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
     return _COMPRESSORS.zstd
-
-
-def _message_index(channel_id: int, entries: np.ndarray) -> bytes:
-    """A MessageIndex record: (n, 2) little-endian uint64 (log time, offset) pairs."""
-    body = entries.tobytes()
-    return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(body), channel_id, len(body)) + body

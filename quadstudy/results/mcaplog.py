@@ -42,8 +42,8 @@ from mcap.writer import LIBRARY_IDENTIFIER
 from quadstudy import __version__
 from quadstudy.results import scene
 from quadstudy.results.atomic import write_atomic
-from quadstudy.results.jsonrows import fill_rows, json_rows, number_tokens, side_by_side, value_tokens
-from quadstudy.results.mcapfile import ChannelMessages, mcap_bytes
+from quadstudy.results.jsonrows import TopicRows, fill_topics, token_array
+from quadstudy.results.mcapfile import ChannelDefinition, Messages, mcap_bytes
 from quadstudy.results.mcapscan import DamagedLog, Scan, scan
 from quadstudy.results.trajectory import (
     CASE_STATUSES,
@@ -173,7 +173,7 @@ def encode_case_log(
 ) -> bytes:
     """The bytes of the MCAP log ``write_case_log`` writes (same arguments, same errors), for a
     process that computes a case while another one writes the file."""
-    t_ns, payloads = _encode_trajectory(trajectory)
+    t_ns, topics = _data_topics(trajectory)
     records = {
         "case": _case_metadata(trajectory, definition, case_id),
         "versions": _versions_metadata(versions),
@@ -182,23 +182,66 @@ def encode_case_log(
         if name in records:
             raise ValueError(f"metadata record {name!r} is written by write_case_log itself")
         records[name] = _versions_metadata(record)
-    sequence = list(range(len(t_ns)))
-    channels = [
-        _channel(topic, TOPIC_SCHEMAS[topic]["title"], _schema_data(topic), t_ns, sequence, messages)
-        for topic, messages in payloads
-    ]
-    channels += _scene_channels(trajectory, t_ns, sequence, _plant_vehicle(definition))
+    arm_length, hover_thrust = _airframe(definition)
+    state, reference = topics[0].tokens, topics[1].tokens  # /state, /reference: x, y, z first
+    angles = np.asarray(trajectory.state, dtype=float)[:, 3:6]  # checked finite, as the input
+    topics += scene.sample_topics(t_ns, state[:, :3], angles, trajectory.input, arm_length, hover_thrust)
+    layout = _layout(tuple(topic.topic for topic in topics))
+    payloads = fill_topics(len(t_ns), topics)
+    if len(t_ns):  # /scene/paths: one message, at the first sample
+        paths = scene.paths_message(topics[-1].tokens[0, :2].tolist(), reference[:, :3], state[:, :3])
+        payloads.insert(layout.paths_at, paths)
+    ids, sequences = _order(layout, len(t_ns))
     return mcap_bytes(
-        channels,
-        records,
-        library=f"quadstudy/{__version__} (results/mcapfile.py, {LIBRARY_IDENTIFIER} records)",
+        layout.channels, Messages(ids, t_ns[sequences], sequences, payloads), records, library=_library()
     )
 
 
-def _channel(
-    topic: str, title: str, schema: bytes, t_ns: list[int], sequence: list[int], messages: list[bytes]
-) -> ChannelMessages:
-    return ChannelMessages(topic, title, "jsonschema", schema, "json", t_ns, sequence, messages)
+@functools.cache
+def _library() -> str:
+    return f"quadstudy/{__version__} (results/mcapfile.py, {LIBRARY_IDENTIFIER} records)"
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """The channels of a log (ids 1, 2, ... in this order) and where its messages go: per sample, a
+    message of each topic with one per sample, ``/scene/paths``' one message in the first sample's."""
+
+    channels: tuple[ChannelDefinition, ...]
+    row_ids: tuple[int, ...]  # channel id of each topic with a message per sample
+    paths_id: int  # the channel of ``/scene/paths``
+    paths_at: int  # its message's place among the first sample's (ordered by channel id)
+
+
+@functools.cache
+def _layout(sample_topics: tuple[str, ...]) -> _Layout:
+    """The layout of a log whose topics with a message per sample are ``sample_topics`` (the data
+    topics, then the scene's): the data topics, then ``scene.SCENE_TOPICS`` in its order."""
+    topics = [topic for topic in sample_topics if topic not in scene.SCENE_TOPICS] + list(scene.SCENE_TOPICS)
+    channels = tuple(_channel(topic) for topic in topics)
+    row_ids = tuple(topics.index(topic) + 1 for topic in sample_topics)
+    paths_id = topics.index("/scene/paths") + 1
+    return _Layout(channels, row_ids, paths_id, sum(i < paths_id for i in row_ids))
+
+
+def _channel(topic: str) -> ChannelDefinition:
+    if topic in scene.SCENE_TOPICS:
+        title = scene.SCENE_TOPICS[topic]
+        return ChannelDefinition(topic, title, "jsonschema", scene.schema_data(title), "json")
+    return ChannelDefinition(topic, TOPIC_SCHEMAS[topic]["title"], "jsonschema", _schema_data(topic), "json")
+
+
+@functools.lru_cache(maxsize=64)
+def _order(layout: _Layout, samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """(M,) channel ids and sequence numbers (= sample k) of a log's messages sample by sample (file
+    order when the times increase: ``mcap_bytes`` sorts them otherwise), read-only."""
+    ids = np.tile(np.array(layout.row_ids, dtype=np.int64), samples)
+    sequences = np.repeat(np.arange(samples, dtype=np.int64), len(layout.row_ids))
+    if samples:
+        ids = np.insert(ids, layout.paths_at, layout.paths_id)
+        sequences = np.insert(sequences, layout.paths_at, 0)
+    ids.flags.writeable = sequences.flags.writeable = False
+    return ids, sequences
 
 
 @functools.cache
@@ -206,80 +249,122 @@ def _schema_data(topic: str) -> bytes:
     return json.dumps(TOPIC_SCHEMAS[topic], separators=(",", ":"), ensure_ascii=False).encode()
 
 
-def _plant_vehicle(definition: dict) -> QuadParams:
-    """The vehicle that flew: the definition's resolved ``parameters`` on Table 1 (ValueError if invalid)."""
-    return ParameterOverrides.model_validate(definition.get("parameters") or {}).parameters()
+def _airframe(definition: dict) -> tuple[float, float]:
+    """The arm length (m) and hover thrust per rotor m g / 4 (N) of the vehicle that flew: the
+    definition's resolved ``parameters`` on Table 1 (ValueError if invalid), once per process for
+    each set of parameters that is JSON."""
+    parameters = definition.get("parameters") or {}
+    try:
+        key = orjson.dumps(parameters, option=orjson.OPT_SORT_KEYS)
+    except TypeError:  # not JSON (numpy values): validated as it is
+        return _geometry(ParameterOverrides.model_validate(parameters).parameters())
+    return _airframe_of(key)
 
 
-def _scene_channels(traj: Trajectory, t_ns: list[int], sequence: list[int], vehicle: QuadParams) -> list:
-    """The Foxglove 3-D topics (``scene.SCENE_TOPICS``) of a trajectory already checked finite."""
-    state, outputs = np.asarray(traj.state, dtype=float), np.asarray(traj.reference, dtype=float)
-    first = t_ns[:1]
-    paths = [scene.paths_message(t_ns[0], outputs[:, :3], state[:, :3])] if t_ns else []
-    messages = {
-        "/tf": (t_ns, sequence, scene.transform_messages(t_ns, state)),
-        "/body/pose": (t_ns, sequence, scene.pose_messages(t_ns, state)),
-        "/scene/paths": (first, [0] * len(first), paths),
-        "/scene/airframe": (
-            t_ns,
-            sequence,
-            scene.airframe_messages(t_ns, traj.input, vehicle.arm_length, vehicle.hover_thrust_per_rotor),
-        ),
-    }
-    return [
-        _channel(topic, title, scene.schema_data(title), *messages[topic])
-        for topic, title in scene.SCENE_TOPICS.items()
-    ]
+@functools.lru_cache(maxsize=64)
+def _airframe_of(parameters: bytes) -> tuple[float, float]:
+    return _geometry(ParameterOverrides.model_validate(orjson.loads(parameters)).parameters())
 
 
-def _encode_trajectory(traj: Trajectory) -> tuple[list[int], list[tuple[str, list[bytes]]]]:
-    """Validate the trajectory and encode every message: (log times in ns, [(topic, payloads)])."""
+def _geometry(vehicle: QuadParams) -> tuple[float, float]:
+    return vehicle.arm_length, vehicle.hover_thrust_per_rotor
+
+
+def _data_topics(traj: Trajectory) -> tuple[np.ndarray, list[TopicRows]]:
+    """Validate the trajectory; its (K,) log times (int64 ns) and its data topics in ``TOPIC_ORDER``
+    (every float of them formatted in one call)."""
     time = _finite("time", traj.time, (None,))
     samples = len(time)
     if np.any(time[1:] < time[:-1]) or (samples and time[0] < 0):
         raise ValueError("trajectory.time must be non-negative and non-decreasing")
-    t_ns = [round(t * 1e9) for t in time.tolist()]
-
-    def rows(topic, names, value):
-        return topic, json_rows(_row_template(names), _finite(topic[1:], value, (samples, len(names))))
-
-    payloads = [
-        rows("/state", STATE_NAMES, traj.state),
-        rows("/reference", OUTPUT_NAMES, traj.reference),
-        rows("/input", INPUT_NAMES, traj.input),
-        ("/solver", _encode_solver(traj, samples)),
-        rows("/disturbance", FORCE_NAMES, traj.disturbance),
-    ]
+    t_ns = np.round(time * 1e9).astype(np.int64)  # rounds half to even, as Python's round
+    floats = {
+        "state": _array("state", traj.state, (samples, len(STATE_NAMES)), float),
+        "reference": _array("reference", traj.reference, (samples, len(OUTPUT_NAMES)), float),
+        "input": _array("input", traj.input, (samples, len(INPUT_NAMES)), float),
+    }
+    status, counts, solved = _solver_fields(traj, samples)
+    for name in ("solve_time_us", "cost", "stage_cost"):  # adjacent: the cost columns are nullable
+        floats[name] = _array(name, getattr(traj, name), (samples,), float)
+    floats["disturbance"] = _array("disturbance", traj.disturbance, (samples, len(FORCE_NAMES)), float)
     if traj.measurement is not None:
-        payloads.append(rows("/measurement", STATE_NAMES, traj.measurement))
-    return t_ns, payloads
+        floats["measurement"] = _array("measurement", traj.measurement, (samples, len(STATE_NAMES)), float)
+    columns = _columns(floats)
+    numbers = np.concatenate([array.reshape(samples, _width(array)) for array in floats.values()], axis=1)
+    nullable = slice(columns["cost"].start, columns["stage_cost"].stop)
+    missing = _check_finite(floats, numbers, nullable)
+    tokens = token_array(numbers)
+    tokens[:, nullable][missing] = b"null"
+    solver = np.empty((samples, len(_FIELDS["/solver"])), dtype=object)
+    solver[:, 0], solver[:, [1, 5]], solver[:, 4] = status, token_array(counts), token_array(solved)
+    solver[:, [2, 3, 6]] = tokens[:, columns["solve_time_us"].start : nullable.stop]
+    topics = {topic: tokens[:, columns[topic[1:]]] for topic in _FIELDS if topic[1:] in floats}
+    topics["/solver"] = solver
+    return t_ns, [
+        TopicRows(topic, _row_template(_FIELDS[topic]), topics[topic]) for topic in _FIELDS if topic in topics
+    ]
+
+
+#: data topic -> its messages' fields in their order (topics in ``TOPIC_ORDER``), each a float of the
+#: trajectory's array of the topic's name, but ``/solver``'s.
+_FIELDS = {
+    "/state": STATE_NAMES,
+    "/reference": OUTPUT_NAMES,
+    "/input": INPUT_NAMES,
+    "/solver": tuple(TOPIC_SCHEMAS["/solver"]["properties"]),
+    "/disturbance": FORCE_NAMES,
+    "/measurement": STATE_NAMES,
+}
+assert tuple(_FIELDS) == TOPIC_ORDER
 
 
 @functools.cache
 def _row_template(names: tuple[str, ...]) -> bytes:
     """b'{"x":%s,"y":%s,...}' for plain identifier names (no JSON escaping needed), filled by
-    ``jsonrows.json_rows``."""
+    ``jsonrows.fill_topics``."""
     if not all(name.isidentifier() and name.isascii() for name in names):
         raise ValueError(f"field names must be ASCII identifiers: {names}")
     return ("{" + ",".join(f'"{name}":%s' for name in names) + "}").encode()
 
 
-def _encode_solver(traj: Trajectory, samples: int) -> list[bytes]:
+def _width(array: np.ndarray) -> int:
+    return 1 if array.ndim == 1 else array.shape[1]
+
+
+def _columns(arrays: dict[str, np.ndarray]) -> dict[str, slice]:
+    """Each (K,) or (K, n) array's columns once they are concatenated in their order."""
+    columns, start = {}, 0
+    for name, array in arrays.items():
+        columns[name] = slice(start, start + _width(array))
+        start += _width(array)
+    return columns
+
+
+def _check_finite(arrays: dict[str, np.ndarray], numbers: np.ndarray, nullable: slice) -> np.ndarray:
+    """ValueError naming the first non-finite entry of the first array that has one (``_finite``),
+    the ``nullable`` columns of ``numbers`` (the costs) aside; (K, n) bool where those are missing."""
+    finite = np.isfinite(numbers)
+    missing = ~finite[:, nullable]
+    finite[:, nullable] = True
+    if not finite.all():
+        for name, array in arrays.items():
+            if name not in ("cost", "stage_cost"):
+                _finite(name, array, array.shape)
+    return missing
+
+
+def _solver_fields(traj: Trajectory, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``/solver`` fields that are not floats, checked: (K,) object JSON strings of the statuses,
+    (K, 2) int64 iterations and active constraints, (K,) bool qp_solved."""
     status = list(traj.solver_status)
     if len(status) != samples or not all(isinstance(s, str) for s in status):
         raise ValueError(f"trajectory.solver_status must be {samples} strings")
     texts = {name: orjson.dumps(name) for name in set(status)}  # JSON strings: may hold commas
-    tokens = side_by_side(
-        samples,
-        [texts[name] for name in status],
-        value_tokens(_counts("solver_iterations", traj.solver_iterations, samples)),
-        number_tokens(_finite("solve_time_us", traj.solve_time_us, (samples,))),
-        value_tokens(_nullable("cost", traj.cost, samples)),
-        value_tokens(_booleans("qp_solved", traj.qp_solved, samples)),
-        value_tokens(_counts("active_constraints", traj.active_constraints, samples)),
-        value_tokens(_nullable("stage_cost", traj.stage_cost, samples)),
-    )
-    return fill_rows(_row_template(tuple(TOPIC_SCHEMAS["/solver"]["properties"])), samples, tokens)
+    counts = np.empty((samples, 2), dtype=np.int64)
+    counts[:, 0] = _counts("solver_iterations", traj.solver_iterations, samples)
+    solved = _booleans("qp_solved", traj.qp_solved, samples)
+    counts[:, 1] = _counts("active_constraints", traj.active_constraints, samples)
+    return np.fromiter(map(texts.__getitem__, status), dtype=object, count=samples), counts, solved
 
 
 def _array(name: str, value: Any, shape: tuple, dtype=None) -> np.ndarray:
@@ -302,29 +387,22 @@ def _finite(name: str, value: Any, shape: tuple) -> np.ndarray:
     return array
 
 
-def _nullable(name: str, value: Any, samples: int) -> list:
-    """Floats with every non-finite entry (no value) as None (JSON null)."""
-    array = _array(name, value, (samples,), dtype=float)
-    values = array.tolist()
-    for i in np.flatnonzero(~np.isfinite(array)).tolist():
-        values[i] = None
-    return values
-
-
-def _counts(name: str, value: Any, samples: int) -> list[int]:
+def _counts(name: str, value: Any, samples: int) -> np.ndarray:
+    """(K,) int64 of non-negative integers (ValueError otherwise)."""
     array = _array(name, value, (samples,))
     kind = array.dtype.kind
     integral = kind in "iu" or (kind == "f" and np.isfinite(array).all() and (array == np.round(array)).all())
     if not integral or (array < 0).any():
         raise ValueError(f"trajectory.{name} must hold non-negative integers")
-    return array.astype(np.int64).tolist()
+    return array.astype(np.int64)
 
 
-def _booleans(name: str, value: Any, samples: int) -> list[bool]:
+def _booleans(name: str, value: Any, samples: int) -> np.ndarray:
+    """(K,) bool (ValueError unless booleans or 0/1)."""
     array = _array(name, value, (samples,))
     if array.dtype.kind != "b" and not np.isin(array, (0, 1)).all():
         raise ValueError(f"trajectory.{name} must hold booleans")
-    return array.astype(bool).tolist()
+    return array.astype(bool)
 
 
 def _case_metadata(traj: Trajectory, definition: dict, case_id: str | None) -> dict[str, str]:

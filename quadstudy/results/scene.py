@@ -25,9 +25,8 @@ import json
 from importlib.resources import files
 
 import numpy as np
-import orjson
 
-from quadstudy.results.jsonrows import fill_rows, json_rows, number_tokens, side_by_side
+from quadstudy.results.jsonrows import TopicRows, fill_list, number_tokens, token_array
 
 SCHEMA_DIR = files("quadstudy") / "foxglove" / "schemas"
 WORLD, BODY = "world", "body"
@@ -45,8 +44,7 @@ THRUST_COLOR = {"r": 1.0, "g": 0.5, "b": 0.05, "a": 1.0}
 ARM_COLOR = {"r": 0.3, "g": 0.3, "b": 0.3, "a": 1.0}
 _UP = (0.0, -(0.5**0.5), 0.0, 0.5**0.5)  # rotates an arrow's +x onto +z (about y by -90 degrees)
 _DOWN = (0.0, 0.5**0.5, 0.0, 0.5**0.5)
-_UP_TEXT, _DOWN_TEXT = (np.array(number_tokens(np.array(q)), dtype=object) for q in (_UP, _DOWN))
-_SLOT = "@@slot@@"  # a number's place in a message template, filled by ``jsonrows.json_rows``
+_SLOT = "@@slot@@"  # a value's place in a message template, filled by ``jsonrows``
 
 
 @functools.cache
@@ -122,7 +120,7 @@ def _entity(frame: str, entity_id: str, timestamp: dict, frame_locked: bool, **p
     }
 
 
-def _line(points: list[dict], color: dict, thickness: float, line_type: int = 0) -> dict:
+def _line(points: list[dict] | str, color: dict, thickness: float, line_type: int = 0) -> dict:
     """A LinePrimitive (type 0 line strip, 2 line list), thickness in pixels."""
     return {
         "type": line_type,
@@ -140,46 +138,89 @@ def _point_list(positions: np.ndarray) -> list[dict]:
     return [_xyz(*row) for row in np.asarray(positions, dtype=float).tolist()]
 
 
-def _stamps(t_ns: list[int]) -> np.ndarray:
+POINT = _template(_xyz())  # a point of a line: x, y, z slots
+#: ``/scene/paths``: per entity (reference, flown) its stamp (sec, nsec) and its points (a JSON list).
+PATHS = _template(
+    {
+        "deletions": [],
+        "entities": [
+            _entity(WORLD, "reference_path", _time(), False, lines=[_line(_SLOT, REFERENCE_COLOR, 2.0)]),
+            _entity(WORLD, "flown_path", _time(), False, lines=[_line(_SLOT, FLOWN_COLOR, 3.0)]),
+        ],
+    }
+)
+
+
+#: a thrust arrow's orientation (JSON text): up for a positive thrust, down for a negative one.
+_ARROW_ORIENTATIONS = np.array(
+    [_template(_quaternion()) % tuple(number_tokens(np.array(q))) for q in (_UP, _DOWN)], dtype=object
+)
+
+
+def _stamps(t_ns: np.ndarray) -> np.ndarray:
     """(K, 2) int64 (sec, nsec) of log times in ns."""
     return np.column_stack(np.divmod(np.asarray(t_ns, dtype=np.int64).reshape(-1), 1_000_000_000))
 
 
-def transform_messages(t_ns: list[int], state: np.ndarray) -> list[bytes]:
-    """``/tf``: world -> body per sample from (K, 12) states (position x, y, z; angles phi, theta, psi)."""
-    return _pose_rows(TRANSFORM, t_ns, state)
+@functools.lru_cache(maxsize=16)  # the cases of a study share their sample times
+def _stamp_tokens(t_ns: bytes) -> np.ndarray:
+    """(K, 2) JSON tokens (read-only object array) of the (sec, nsec) of the int64 log times ``t_ns``."""
+    tokens = token_array(_stamps(np.frombuffer(t_ns, dtype=np.int64)))
+    tokens.flags.writeable = False
+    return tokens
 
 
-def pose_messages(t_ns: list[int], state: np.ndarray) -> list[bytes]:
-    """``/body/pose``: the body's pose in world per sample."""
-    return _pose_rows(POSE, t_ns, state)
+def sample_topics(
+    t_ns: np.ndarray,
+    position: np.ndarray,
+    angles: np.ndarray,
+    inputs: np.ndarray,
+    arm_length: float,
+    hover_thrust: float,
+) -> list[TopicRows]:
+    """The scene's topics with a message per sample (``/tf``, ``/body/pose``, ``/scene/airframe``)
+    from (K,) log times (ns), the (K, 3) JSON tokens of the body's position (the state's x, y, z as
+    its ``/state`` messages hold them), (K, 3) angles (phi, theta, psi) and (K, 4) rotor thrust
+    deviations u (N), all finite:
 
-
-def _pose_rows(template: bytes, t_ns: list[int], state: np.ndarray) -> list[bytes]:
-    state = np.asarray(state, dtype=float)
-    return json_rows(
-        template, _stamps(t_ns), np.column_stack((state[:, 0:3], quaternions_zyx(state[:, 3:6])))
-    )
-
-
-def paths_message(t0_ns: int, reference: np.ndarray, flown: np.ndarray) -> bytes:
-    """``/scene/paths``: the (K, 3) reference and flown positions (m) as two world line strips."""
-    stamp = _time(*_stamps([t0_ns])[0].tolist())
-    entities = [
-        _entity(
-            WORLD, "reference_path", stamp, False, lines=[_line(_point_list(reference), REFERENCE_COLOR, 2.0)]
-        ),
-        _entity(WORLD, "flown_path", stamp, False, lines=[_line(_point_list(flown), FLOWN_COLOR, 3.0)]),
+    - ``/tf`` world -> body and ``/body/pose`` (the body's pose in world): the position and the
+      angles as a quaternion (the same tokens for both);
+    - ``/scene/airframe``: the arms and the four thrust arrows, their lengths
+      (F_i + hover_thrust) * arm_length / hover_thrust (m).
+    """
+    thrust = np.asarray(inputs, dtype=float) + hover_thrust
+    lengths = np.abs(thrust) * (arm_length / hover_thrust)
+    stamps = _stamp_tokens(np.asarray(t_ns, dtype=np.int64).tobytes())
+    numbers = token_array(np.concatenate((quaternions_zyx(angles), lengths), axis=1))
+    pose = np.concatenate((stamps, position, numbers[:, :4]), axis=1)
+    airframe = np.empty((len(thrust), 10), dtype=object)  # stamp, then per rotor orientation and length
+    airframe[:, :2], airframe[:, 3::2] = stamps, numbers[:, 4:]
+    airframe[:, 2::2] = _ARROW_ORIENTATIONS[(thrust < 0.0).view(np.int8)]
+    return [
+        TopicRows("/tf", TRANSFORM, pose),
+        TopicRows("/body/pose", POSE, pose),
+        TopicRows("/scene/airframe", _airframe_template(float(arm_length)), airframe),
     ]
-    return orjson.dumps({"deletions": [], "entities": entities})
+
+
+def paths_message(stamp: list[bytes], reference: np.ndarray, flown: np.ndarray) -> bytes:
+    """``/scene/paths``: the reference and flown positions as two world line strips, from the JSON
+    tokens of their first sample's stamp (sec, nsec) and of the (K, 3) positions (m)."""
+    return PATHS % (*stamp, _points(reference), *stamp, _points(flown))
+
+
+def _points(positions: np.ndarray) -> bytes:
+    """The JSON list of Point3 objects of the (K, 3) tokens of positions."""
+    return fill_list(POINT, len(positions), positions.reshape(-1).tolist())
 
 
 @functools.cache
 def _airframe_template(arm_length: float) -> bytes:
-    """The airframe entity with, per rotor, its arrow's orientation (4 slots) and shaft length."""
+    """The airframe entity with, per rotor, its arrow's orientation (a slot for a whole quaternion,
+    ``_ARROW_ORIENTATIONS``) and shaft length."""
     arrows = [
         {
-            "pose": {"position": _xyz(*(arm_length * c for c in corner)), "orientation": _quaternion()},
+            "pose": {"position": _xyz(*(arm_length * c for c in corner)), "orientation": _SLOT},
             "shaft_length": _SLOT,
             "shaft_diameter": 0.08 * arm_length,
             "head_length": 0.25 * arm_length,
@@ -194,17 +235,3 @@ def _airframe_template(arm_length: float) -> bytes:
     return _template(
         {"deletions": [], "entities": [_entity(BODY, "airframe", _time(), True, arrows=arrows, lines=[arms])]}
     )
-
-
-def airframe_messages(
-    t_ns: list[int], inputs: np.ndarray, arm_length: float, hover_thrust: float
-) -> list[bytes]:
-    """``/scene/airframe``: per sample the arms and the four thrust arrows from (K, 4) rotor thrust
-    deviations u (N), their lengths (F_i + hover_thrust) * arm_length / hover_thrust (m)."""
-    thrust = np.asarray(inputs, dtype=float) + hover_thrust
-    lengths = np.abs(thrust) * (arm_length / hover_thrust)
-    orientation = np.where((thrust >= 0.0)[:, :, None], _UP_TEXT, _DOWN_TEXT)  # (K, 4, 4) tokens
-    length_text = np.array(number_tokens(lengths), dtype=object).reshape(len(thrust), 4, 1)
-    rotors = np.concatenate((orientation, length_text), axis=2)
-    tokens = side_by_side(len(thrust), number_tokens(_stamps(t_ns)), rotors)
-    return fill_rows(_airframe_template(float(arm_length)), len(thrust), tokens)
