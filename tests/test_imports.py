@@ -1,5 +1,5 @@
 """Import only what is used: ``quadstudy --help`` imports no solver, a proxsuite run never imports
-cvxpy (checked in a fresh interpreter, by sys.modules)."""
+cvxpy, a ``--jobs`` worker no study reading (checked in a fresh interpreter, by sys.modules)."""
 
 import subprocess
 import sys
@@ -22,6 +22,13 @@ from quadstudy.cli import app
 result = CliRunner().invoke(app, ["run", sys.argv[1], "--out", sys.argv[2]])
 assert result.exit_code == 0, result.output
 print(sorted(name for name in ("cvxpy", "proxsuite", "daqp") if name in sys.modules))
+"""
+
+WORKER = """
+import sys
+from quadstudy.run.runner import warm_up
+warm_up()
+print(sorted(name for name in ("yaml", "quadstudy.study.definition", "typer") if name in sys.modules))
 """
 
 STUDY = """
@@ -48,3 +55,9 @@ def test_proxsuite_run_never_imports_cvxpy(tmp_path):
     study = tmp_path / "tiny.yaml"
     study.write_text(textwrap.dedent(STUDY))
     assert python(RUN, str(study), str(tmp_path / "out")) == "['proxsuite']"
+
+
+def test_a_worker_imports_no_study_reading():
+    """A --jobs worker gets its cases as objects: the YAML reader and the study file's models (about
+    30 ms of its start-up) and the CLI stay unloaded."""
+    assert python(WORKER) == "[]"
