@@ -437,16 +437,22 @@ def _check_size(parts: list[tuple[StudyFile, Path]], path: Path, limits: Limits)
 
 
 def expand(spec: StudyFile, source: Path, profile: str, overrides: list[Override]) -> list[CaseSpec]:
-    """The cartesian product of the matrix axes over ``spec.base``, in the file's axis order."""
+    """The cartesian product of the matrix axes over ``spec.base``, in the file's axis order. Each
+    axis entry's label and settings, and the base's settings, are computed once, not per case."""
     axes = _present_axes(spec)
     _check_axis_labels(axes, source)
+    entries = [
+        [(axis, axis_label(axis, value), _axis_setting(axis, value)) for value in values]
+        for axis, values in axes
+    ]
+    base = spec.base.model_dump(exclude_unset=False)
     cases, seen = [], set()
-    for combination in itertools.product(*(values for _, values in axes)):
-        settings = spec.base.model_dump(exclude_unset=False)
+    for combination in itertools.product(*entries):
+        settings = {**base, "controller": dict(base["controller"])}  # the horizon axis sets a key of it
         labels = {}
-        for (axis, _), value in zip(axes, combination, strict=False):
-            if _apply_axis(settings, axis, value):
-                labels[axis] = axis_label(axis, value)
+        for axis, label, setting in combination:
+            if _apply_axis(settings, axis, setting):
+                labels[axis] = label
         settings = _apply_overrides(settings, overrides)
         case_id = "-".join([spec.study, *labels.values()])
         if case_id in seen:  # e.g. a horizon axis crossed with a PID: horizons do not apply to it
@@ -501,24 +507,39 @@ def _check_axis_labels(axes: list[tuple[str, list]], source: Path) -> None:
         raise StudyError(lines)
 
 
-def _apply_axis(settings: dict, axis: str, value: Any) -> bool:
-    """Set one axis value into the case settings; False when the axis does not apply to the case."""
+def _axis_setting(axis: str, value: Any) -> Any:
+    """What one axis entry sets in a case's settings (plain data, shared by the cases that take it:
+    validation does not change its input)."""
     if axis in ("controller", "reference"):
-        settings[axis] = value.model_dump()
+        return value.model_dump()
+    if axis == "plant":
+        return value if isinstance(value, str) else value.model_dump()
+    if axis == "disturbance":
+        return [force.model_dump() for force in value.forces]
+    if axis == "parameters":
+        changes = value.model_dump(exclude_none=True)
+        changes.pop("label")
+        return changes
+    return value
+
+
+def _apply_axis(settings: dict, axis: str, setting: Any) -> bool:
+    """Set one axis entry's ``_axis_setting`` into the case settings; False when the axis does not
+    apply to the case."""
+    if axis in ("controller", "reference"):
+        settings[axis] = dict(setting)  # a copy: the horizon and backend axes set keys of the controller
     elif axis in ("horizon", "backend"):
         if settings["controller"]["kind"] != "mpc":
             return False
-        settings["controller"][axis] = value
+        settings["controller"][axis] = setting
     elif axis == "plant":
-        settings["plant"] = value if isinstance(value, str) else value.model_dump()
+        settings["plant"] = setting
     elif axis == "disturbance":
-        settings["disturbances"] = [force.model_dump() for force in value.forces]
+        settings["disturbances"] = setting
     elif axis == "parameters":
-        changes = value.model_dump(exclude_none=True)
-        changes.pop("label")
-        settings["parameters"] = {**settings["parameters"], **changes}
+        settings["parameters"] = {**settings["parameters"], **setting}
     else:
-        settings[axis] = value
+        settings[axis] = setting
     return True
 
 
