@@ -1,6 +1,7 @@
 """libyaml's parser and PyYAML's read every study file alike (``quadstudy/study/reading.py``): the same
 data, the same problem lines, the same refusals; a text libyaml reads otherwise goes to PyYAML."""
 
+import random
 from pathlib import Path
 
 import pytest
@@ -78,3 +79,39 @@ def test_a_text_libyaml_cannot_parse_gets_pyyamls_message(tmp_path, monkeypatch)
     with pytest.raises(StudyError) as caught:
         read_yaml(path)
     assert caught.value.lines == [f"{path}:4: invalid YAML: expected ',' or ']', but got '<stream end>'"]
+
+
+#: What the mutations insert: YAML's indicators, the characters libyaml reads otherwise, scalars.
+PIECES = [":", " ", "\t", "[", "]", "{", "}", ",", "-", "#", "'", '"', "&a", "*a", "!!", "!", "?", "? ", "\n",
+          "  ", "|", ">", "%", "@", "`", "0x1F", ".5", "1e3", "é", "---", "...", "<<: ", "\\"]  # fmt: skip
+
+
+def mutations(count: int, seed: int = 0):
+    """``count`` texts: a study file of the repository with 1-3 pieces inserted, deleted or replaced."""
+    rng = random.Random(seed)
+    sources = [path.read_text("utf-8") for path in YAML_FILES]
+    for _ in range(count):
+        text = rng.choice(sources)
+        for _ in range(rng.randint(1, 3)):
+            at, kind = rng.randrange(len(text) + 1), rng.random()
+            cut = 0 if kind < 0.4 else rng.randint(1, 3)
+            text = text[:at] + ("" if 0.4 <= kind < 0.7 else rng.choice(PIECES)) + text[at + cut :]
+        yield text
+
+
+def parsed(text: str, path: Path) -> tuple:
+    try:
+        data, problems = reading._parse(text, path, 100_000)
+    except StudyError as error:
+        return "refused", error.lines
+    return "data", repr(data), sorted(problems)
+
+
+@needs_libyaml
+def test_mutated_study_files_read_alike_with_either_parser(monkeypatch):
+    """500 broken and unbroken variants of the repository's study files: the same data or the same
+    lines from both parsers (without ``_NOT_FOR_LIBYAML``, 10 of them would differ)."""
+    path = Path("F")
+    with_libyaml = [parsed(text, path) for text in mutations(500)]
+    monkeypatch.setattr(reading, "_LibyamlLoader", None)
+    assert with_libyaml == [parsed(text, path) for text in mutations(500)]
