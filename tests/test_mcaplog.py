@@ -399,7 +399,10 @@ def test_messages_handed_over_in_any_order_give_the_same_file(monkeypatch):
 def test_every_message_is_the_text_orjson_gives_its_object():
     """Filled from templates and number tokens, each message is still exactly orjson's compact JSON of
     what it holds (shortest round-trip floats, fields in schema order): also the scene's."""
-    data = encode_case_log(make_trajectory(40), DEFINITION, VERSIONS)
+    traj = make_trajectory(40)
+    traj.solver_status[5] = 'odd, "quoted"\nline é'  # a status is a JSON string, never split apart
+    data = encode_case_log(traj, DEFINITION, VERSIONS)
     payloads = [m.data for _, _, m in make_reader(io.BytesIO(data), validate_crcs=True).iter_messages()]
     assert len(payloads) == 40 * 9 + 1  # 6 data topics, 3 scene topics per sample, the paths once
     assert all(orjson.dumps(orjson.loads(p)) == p for p in payloads)
+    assert read_case_log(data).topics["/solver"]["status"][5] == traj.solver_status[5]

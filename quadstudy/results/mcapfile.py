@@ -155,8 +155,8 @@ def mcap_bytes(
             0,  # attachments
             len(metadata_indexes),
             len(chunk_indexes),
-            int(times.min()) if len(times) else 0,
-            int(times.max()) if len(times) else 0,
+            int(times[0]) if len(times) else 0,  # in file order: the earliest first
+            int(times[-1]) if len(times) else 0,
             10 * len(present),
         ),
         _id_pairs(present, counts[present]),
@@ -210,8 +210,8 @@ def _chunks(ids, times, sequences, payloads, layout: _Layout, chunk_size: int):
         parts[1::2], parts[2::2] = headers[first:last], payloads[first:last]
         yield _ChunkPart(
             b"".join(parts),
-            int(times[first:last].min()),
-            int(times[first:last].max()),
+            int(times[first]),  # in file order: the chunk's earliest and latest
+            int(times[last - 1]),
             _message_indexes(ids[first:last], times[first:last], ends[: last - first] - sizes[first:last]),
         )
         first, preamble = last, b""
