@@ -296,7 +296,11 @@ def _data_topics(traj: Trajectory) -> tuple[np.ndarray, list[TopicRows]]:
     tokens = token_array(numbers)
     tokens[:, nullable][missing] = b"null"
     solver = np.empty((samples, len(_FIELDS["/solver"])), dtype=object)
-    solver[:, 0], solver[:, [1, 5]], solver[:, 4] = status, token_array(counts), token_array(solved)
+    solver[:, 0], solver[:, [1, 5]], solver[:, 4] = (
+        status,
+        token_array(counts),
+        _BOOLEANS[solved.view(np.int8)],
+    )
     solver[:, [2, 3, 6]] = tokens[:, columns["solve_time_us"].start : nullable.stop]
     topics = {topic: tokens[:, columns[topic[1:]]] for topic in _FIELDS if topic[1:] in floats}
     topics["/solver"] = solver
@@ -305,6 +309,7 @@ def _data_topics(traj: Trajectory) -> tuple[np.ndarray, list[TopicRows]]:
     ]
 
 
+_BOOLEANS = np.array([b"false", b"true"], dtype=object)  # JSON text of False, True
 #: data topic -> its messages' fields in their order (topics in ``TOPIC_ORDER``), each a float of the
 #: trajectory's array of the topic's name, but ``/solver``'s.
 _FIELDS = {

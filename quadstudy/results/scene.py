@@ -65,14 +65,13 @@ def quaternions_zyx(angles: np.ndarray) -> np.ndarray:
     (eq. 2.10) for (K, 3) angles (phi, theta, psi) in rad."""
     half = 0.5 * np.asarray(angles, dtype=float)
     (cf, ct, cp), (sf, st, sp) = np.cos(half).T, np.sin(half).T
-    return np.column_stack(
-        (
-            sf * ct * cp - cf * st * sp,
-            cf * st * cp + sf * ct * sp,
-            cf * ct * sp - sf * st * cp,
-            cf * ct * cp + sf * st * sp,
-        )
-    )
+    a, b, c, d = sf * ct, cf * st, cf * ct, sf * st  # the shared first products (same order, same bits)
+    quaternions = np.empty((len(half), 4))
+    quaternions[:, 0] = a * cp - b * sp
+    quaternions[:, 1] = b * cp + a * sp
+    quaternions[:, 2] = c * sp - d * cp
+    quaternions[:, 3] = c * cp + d * sp
+    return quaternions
 
 
 def _template(message: dict) -> bytes:
