@@ -226,3 +226,19 @@ def test_a_case_without_samples_has_the_scene_channels_and_no_scene_message():
     summary = make_reader(io.BytesIO(data)).get_summary()
     assert set(SCENE_TOPICS) <= {c.topic for c in summary.channels.values()}
     assert summary.statistics.message_count == 0
+
+
+@pytest.mark.parametrize(
+    "ids, times, match",
+    [
+        ([1, 2], [0, 1], "not one of the 1 channels"),
+        ([0], [0], "not one of"),
+        ([-1], [0], "not one of"),
+        ([1, 1], [0], "differ in length"),
+    ],
+)
+def test_messages_of_no_channel_or_of_unequal_lengths_are_refused(ids, times, match):
+    channel = mcapfile.ChannelDefinition("/a", "a", "jsonschema", b"{}", "json")
+    messages = mcapfile.Messages(np.array(ids), np.array(times), np.zeros(len(ids), int), [b"{}"] * len(ids))
+    with pytest.raises(ValueError, match=match):
+        mcapfile.mcap_bytes((channel,), messages, {}, library="test")

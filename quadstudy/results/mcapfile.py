@@ -131,7 +131,8 @@ def mcap_bytes(
     ``Messages``), ``metadata`` records in their order. ValueError when the messages' arrays differ in
     length or name a channel that is not there."""
     layout = _layout(tuple(channels))
-    ids, times, sequences, payloads = _file_order(messages, len(channels))
+    ids, times, sequences, payloads = _file_order(messages)
+    counts = _message_counts(ids, len(channels))
     out = _Output()
     out.write(MAGIC)
     out.write(_header_record(library))
@@ -144,7 +145,6 @@ def mcap_bytes(
             _record(Opcode.METADATA_INDEX, _METADATA_INDEX.pack(offset, out.tell() - offset), _string(name))
         )
     out.write(_record(Opcode.DATA_END, _U4.pack(out.data_crc)))
-    counts = np.bincount(ids, minlength=len(channels) + 1)
     present = np.flatnonzero(counts)
     statistics = _record(
         Opcode.STATISTICS,
@@ -171,7 +171,7 @@ def mcap_bytes(
     return out.getvalue()
 
 
-def _file_order(messages: Messages, channel_count: int):
+def _file_order(messages: Messages):
     """Channel ids, log times, sequence numbers (int64 arrays) and payloads of ``messages`` in file
     order: a stable sort by log time, then channel id."""
     ids = np.asarray(messages.channel, dtype=np.int64).reshape(-1)
@@ -182,12 +182,22 @@ def _file_order(messages: Messages, channel_count: int):
         raise ValueError(
             "the messages' channel ids, log times, sequence numbers and payloads differ in length"
         )
-    if len(ids) and not (1 <= ids.min() and ids.max() <= channel_count):
-        raise ValueError(f"a message's channel id is not one of the {channel_count} channels' (1, 2, ...)")
     order = np.lexsort((ids, times))
     if (np.diff(order) == 1).all():  # given in file order: nothing to move
         return ids, times, sequences, list(payloads)
     return ids[order], times[order], sequences[order], [payloads[i] for i in order.tolist()]
+
+
+def _message_counts(ids: np.ndarray, channel_count: int) -> np.ndarray:
+    """(channel_count + 1,) messages per channel id (none for 0); ValueError for an id that is not a
+    channel's."""
+    try:
+        counts = np.bincount(ids, minlength=channel_count + 1)
+    except ValueError:  # a negative id
+        counts = None
+    if counts is None or counts[0] or len(counts) > channel_count + 1:
+        raise ValueError(f"a message's channel id is not one of the {channel_count} channels' (1, 2, ...)")
+    return counts
 
 
 @dataclass
