@@ -208,7 +208,7 @@ class _PythonLoader(yaml.reader.Reader, yaml.scanner.Scanner, yaml.parser.Parser
 if yaml.__with_libyaml__:
 
     class _LibyamlLoader(_Building, yaml.cyaml.CParser):
-        """libyaml's parser (C) for the events, about 5x faster than PyYAML's; the document is built
+        """libyaml's parser (C) for the events (the sweep's file reads 4x faster); the document is built
         by ``_Building`` (first in the MRO, so CParser's own C composer is not used): the same checks
         and bounds, at the same lines."""
 
@@ -219,8 +219,10 @@ if yaml.__with_libyaml__:
 else:  # PyYAML built without libyaml: every file goes through _PythonLoader
     _LibyamlLoader = None
 
-#: A character that libyaml reads otherwise than PyYAML's reader (a control character, NUL, a BOM,
-#: ``\r`` and the other line breaks, U+FFFE/U+FFFF): a text holding one is parsed by PyYAML alone.
+#: A character that libyaml reads otherwise than PyYAML: where their readers differ (a control character,
+#: NUL, a BOM, ``\r`` and the other line breaks, U+FFFE/U+FFFF) and their scanners (``?``, ``!`` and tab:
+#: libyaml takes ``{kind?: mpc}``, a tag ``!,`` or a tab inside a plain scalar, which PyYAML refuses;
+#: found by ``tests/test_yaml_parsers.py``'s mutations). A text holding one is parsed by PyYAML alone.
 _NOT_FOR_LIBYAML = re.compile('[^\n "-> @-~\xa0-\ud7ff\ue000-\ufefe\uff00-\ufffd\U00010000-\U0010ffff]')
 
 
