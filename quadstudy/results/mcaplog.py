@@ -202,7 +202,7 @@ def _library() -> str:
     return f"quadstudy/{__version__} (results/mcapfile.py, {LIBRARY_IDENTIFIER} records)"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # one per set of topics (``_layout``): hashed by identity
 class _Layout:
     """The channels of a log (ids 1, 2, ... in this order) and where its messages go: per sample, a
     message of each topic with one per sample, ``/scene/paths``' one message in the first sample's."""
@@ -271,45 +271,23 @@ def _geometry(vehicle: QuadParams) -> tuple[float, float]:
 
 
 def _data_topics(traj: Trajectory) -> tuple[np.ndarray, list[TopicRows]]:
-    """Validate the trajectory; its (K,) log times (int64 ns) and its data topics in ``TOPIC_ORDER``
-    (every float of them formatted in one call)."""
+    """Validate the trajectory; its (K,) log times (int64 ns) and its data topics in ``TOPIC_ORDER``."""
     time = _finite("time", traj.time, (None,))
     samples = len(time)
     if np.any(time[1:] < time[:-1]) or (samples and time[0] < 0):
         raise ValueError("trajectory.time must be non-negative and non-decreasing")
     t_ns = np.round(time * 1e9).astype(np.int64)  # rounds half to even, as Python's round
-    floats = {
-        "state": _array("state", traj.state, (samples, len(STATE_NAMES)), float),
-        "reference": _array("reference", traj.reference, (samples, len(OUTPUT_NAMES)), float),
-        "input": _array("input", traj.input, (samples, len(INPUT_NAMES)), float),
-    }
+    floats = _float_arrays(traj, samples)
     status, counts, solved = _solver_fields(traj, samples)
-    for name in ("solve_time_us", "cost", "stage_cost"):  # adjacent: the cost columns are nullable
-        floats[name] = _array(name, getattr(traj, name), (samples,), float)
-    floats["disturbance"] = _array("disturbance", traj.disturbance, (samples, len(FORCE_NAMES)), float)
-    if traj.measurement is not None:
-        floats["measurement"] = _array("measurement", traj.measurement, (samples, len(STATE_NAMES)), float)
-    columns = _columns(floats)
-    numbers = np.concatenate([array.reshape(samples, _width(array)) for array in floats.values()], axis=1)
-    nullable = slice(columns["cost"].start, columns["stage_cost"].stop)
-    missing = _check_finite(floats, numbers, nullable)
-    tokens = token_array(numbers)
-    tokens[:, nullable][missing] = b"null"
-    solver = np.empty((samples, len(_FIELDS["/solver"])), dtype=object)
-    solver[:, 0], solver[:, [1, 5]], solver[:, 4] = (
-        status,
-        token_array(counts),
-        _BOOLEANS[solved.view(np.int8)],
-    )
-    solver[:, [2, 3, 6]] = tokens[:, columns["solve_time_us"].start : nullable.stop]
-    topics = {topic: tokens[:, columns[topic[1:]]] for topic in _FIELDS if topic[1:] in floats}
-    topics["/solver"] = solver
+    tokens, columns = _float_tokens(floats, samples)
+    blocks = {topic: tokens[:, columns[topic[1:]]] for topic in _FIELDS if topic[1:] in floats}
+    solver_floats = tokens[:, columns["solve_time_us"].start : columns["stage_cost"].stop]
+    blocks["/solver"] = _solver_tokens(status, counts, solved, solver_floats)
     return t_ns, [
-        TopicRows(topic, _row_template(_FIELDS[topic]), topics[topic]) for topic in _FIELDS if topic in topics
+        TopicRows(topic, _row_template(_FIELDS[topic]), blocks[topic]) for topic in _FIELDS if topic in blocks
     ]
 
 
-_BOOLEANS = np.array([b"false", b"true"], dtype=object)  # JSON text of False, True
 #: data topic -> its messages' fields in their order (topics in ``TOPIC_ORDER``), each a float of the
 #: trajectory's array of the topic's name, but ``/solver``'s.
 _FIELDS = {
@@ -320,7 +298,46 @@ _FIELDS = {
     "/disturbance": FORCE_NAMES,
     "/measurement": STATE_NAMES,
 }
-assert tuple(_FIELDS) == TOPIC_ORDER
+_NULLABLE_FLOATS = ("cost", "stage_cost")  # no value: null
+_BOOLEANS = np.array([b"false", b"true"], dtype=object)  # JSON text of False, True
+
+
+def _float_arrays(traj: Trajectory, samples: int) -> dict[str, np.ndarray]:
+    """The trajectory's float arrays of the data topics, shapes checked, in message order per topic;
+    solve time, cost and stage cost (K,) and adjacent, the others (K, n)."""
+    floats = {
+        name: _array(name, getattr(traj, name), (samples, len(_FIELDS[f"/{name}"])), float)
+        for name in ("state", "reference", "input")
+    }
+    for name in ("solve_time_us", *_NULLABLE_FLOATS):
+        floats[name] = _array(name, getattr(traj, name), (samples,), float)
+    floats["disturbance"] = _array("disturbance", traj.disturbance, (samples, len(FORCE_NAMES)), float)
+    if traj.measurement is not None:
+        floats["measurement"] = _array("measurement", traj.measurement, (samples, len(STATE_NAMES)), float)
+    return floats
+
+
+def _float_tokens(floats: dict[str, np.ndarray], samples: int) -> tuple[np.ndarray, dict[str, slice]]:
+    """(K, n) JSON tokens of every float side by side, in one orjson call (a missing cost null), and
+    each array's columns among them. ValueError naming the first non-finite entry of the first array
+    holding one (``_finite``), the costs aside."""
+    columns, blocks, start = {}, [], 0
+    for name, array in floats.items():
+        width = 1 if array.ndim == 1 else array.shape[1]
+        columns[name], start = slice(start, start + width), start + width
+        blocks.append(array.reshape(samples, width))
+    numbers = np.concatenate(blocks, axis=1)
+    finite = np.isfinite(numbers)
+    nullable = slice(columns[_NULLABLE_FLOATS[0]].start, columns[_NULLABLE_FLOATS[-1]].stop)
+    missing = ~finite[:, nullable]
+    finite[:, nullable] = True
+    if not finite.all():
+        for name, array in floats.items():
+            if name not in _NULLABLE_FLOATS:
+                _finite(name, array, array.shape)
+    tokens = token_array(numbers)
+    tokens[:, nullable][missing] = b"null"
+    return tokens, columns
 
 
 @functools.cache
@@ -332,30 +349,23 @@ def _row_template(names: tuple[str, ...]) -> bytes:
     return ("{" + ",".join(f'"{name}":%s' for name in names) + "}").encode()
 
 
-def _width(array: np.ndarray) -> int:
-    return 1 if array.ndim == 1 else array.shape[1]
-
-
-def _columns(arrays: dict[str, np.ndarray]) -> dict[str, slice]:
-    """Each (K,) or (K, n) array's columns once they are concatenated in their order."""
-    columns, start = {}, 0
-    for name, array in arrays.items():
-        columns[name] = slice(start, start + _width(array))
-        start += _width(array)
-    return columns
-
-
-def _check_finite(arrays: dict[str, np.ndarray], numbers: np.ndarray, nullable: slice) -> np.ndarray:
-    """ValueError naming the first non-finite entry of the first array that has one (``_finite``),
-    the ``nullable`` columns of ``numbers`` (the costs) aside; (K, n) bool where those are missing."""
-    finite = np.isfinite(numbers)
-    missing = ~finite[:, nullable]
-    finite[:, nullable] = True
-    if not finite.all():
-        for name, array in arrays.items():
-            if name not in ("cost", "stage_cost"):
-                _finite(name, array, array.shape)
-    return missing
+def _solver_tokens(
+    status: np.ndarray, counts: np.ndarray, solved: np.ndarray, floats: np.ndarray
+) -> np.ndarray:
+    """(K, 7) ``/solver`` tokens in its fields' order from ``_solver_fields`` and the (K, 3) tokens of
+    solve time, cost and stage cost."""
+    count_tokens = token_array(counts)
+    return np.concatenate(
+        (
+            status.reshape(-1, 1),
+            count_tokens[:, :1],  # iterations
+            floats[:, :2],  # solve_time_us, cost
+            _BOOLEANS[solved.view(np.int8)].reshape(-1, 1),
+            count_tokens[:, 1:],  # active_constraints
+            floats[:, 2:],  # stage_cost
+        ),
+        axis=1,
+    )
 
 
 def _solver_fields(traj: Trajectory, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
