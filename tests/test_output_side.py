@@ -5,6 +5,7 @@ Every fault ends in one line and its exit code, writes nothing outside OUT, leav
 and --resume completes to the summary of an uninterrupted run.
 """
 
+import ctypes
 import errno
 import os
 import random
@@ -120,6 +121,44 @@ def test_a_batch_commits_when_full_and_reports_logs_only_once_durable(tmp_path):
         batch.add(tmp_path / "d.mcap", b"d", lambda: durable.append("d"))
     assert durable == ["a", "b", "c", "d"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "b.mcap", "c.mcap", "d.mcap"]
+
+
+@pytest.mark.parametrize("syncfs", [True, False])
+def test_a_batch_is_made_durable_by_one_syncfs_or_one_fsync_per_log(tmp_path, monkeypatch, syncfs):
+    """Linux: one syncfs of the file system per batch (ext4 commits its journal on every fsync);
+    elsewhere an fsync per log; the folder's fsync after the renames either way."""
+    synced, fsynced = [], []
+    real_fsync = os.fsync
+    monkeypatch.setattr(commit, "_SYNCFS", (lambda fd: synced.append(fd) or 0) if syncfs else None)
+    monkeypatch.setattr(commit.os, "fsync", lambda fd: fsynced.append(fd) or real_fsync(fd))
+    monkeypatch.setattr(atomic.os, "fsync", lambda fd: fsynced.append(fd) or real_fsync(fd))
+    with LogBatch(tmp_path, max_files=3, max_seconds=1e9) as batch:
+        for name in "abcdef":
+            batch.add(tmp_path / f"{name}.mcap", name.encode(), lambda: None)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{name}.mcap" for name in "abcdef"]
+    assert len(synced) == (2 if syncfs else 0)  # two batches of three
+    assert len(fsynced) == (2 if syncfs else 8)  # the folder per batch (+ each log without syncfs)
+
+
+def test_a_failed_syncfs_fails_its_batch_and_keeps_the_logs_before(tmp_path, monkeypatch):
+    calls = []
+
+    def syncfs(fd):
+        calls.append(fd)
+        if len(calls) == 2:
+            ctypes.set_errno(errno.EIO)
+            return -1
+        return 0
+
+    monkeypatch.setattr(commit, "_SYNCFS", syncfs)
+    batch = LogBatch(tmp_path, max_files=2, max_seconds=1e9)
+    for name in "ab":
+        batch.add(tmp_path / f"{name}.mcap", b"x", lambda: None)
+    batch._collect()
+    with pytest.raises(OutputError, match=f"{tmp_path}: Input/output error"):
+        with batch:
+            batch.add(tmp_path / "c.mcap", b"x", lambda: None)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "b.mcap"]  # c's temporary removed
 
 
 def test_a_batch_commits_a_log_that_waited_max_seconds(tmp_path):

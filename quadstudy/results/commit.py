@@ -3,9 +3,15 @@
 Writing one log atomically costs two fsyncs (the file, then its folder after the rename); on a
 2,000-case sweep they were two thirds of the run. A ``LogBatch`` writes each log to its exclusive
 temporary (``atomic.create_temporary``) without waiting for the disk, and once ``max_files`` logs
-are waiting or the oldest has waited ``max_seconds``, it commits them: every temporary is fsynced,
-then every one is renamed to its final name, then the folder is fsynced once. The commit runs in a
-thread, one batch at a time, while the run goes on computing and writing the next batch.
+are waiting or the oldest has waited ``max_seconds``, it commits them: every temporary is made
+durable, then every one is renamed to its final name, then the folder is fsynced once. The commit
+runs in a thread, one batch at a time, while the run goes on computing and writing the next batch.
+
+On Linux the temporaries are made durable by one ``syncfs`` of their file system (``_SYNCFS``)
+instead of one fsync each: on ext4 every fsync commits the journal, and 64 of them per batch cost
+the 2,000-case sweep ~0.7 s of its ~5 s (the kernel's work slows the computing thread too). syncfs
+also writes out other programs' pending data on that file system, and it reports a write-back error
+of any file there (Linux 5.8+), which then fails the batch. Elsewhere, one fsync per file.
 
 The promise (docs/failure-modes.md):
 - crash or ``kill -9`` of the run: a log exists under its final name only once its bytes were all
@@ -19,7 +25,10 @@ The promise (docs/failure-modes.md):
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import os
+import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -30,6 +39,21 @@ from quadstudy.results.atomic import OutputError, create_temporary, fsync_direct
 
 #: Logs committed together; and the longest a finished log waits for its commit (s).
 MAX_FILES, MAX_SECONDS = 64, 1.0
+
+
+def _syncfs_function():
+    """libc's ``syncfs(fd)`` (Linux), None where there is none. ctypes releases the GIL meanwhile."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        function = ctypes.CDLL(None, use_errno=True).syncfs
+    except (OSError, AttributeError):
+        return None
+    function.argtypes, function.restype = [ctypes.c_int], ctypes.c_int
+    return function
+
+
+_SYNCFS = _syncfs_function()
 
 
 @dataclass
@@ -45,6 +69,17 @@ def _fsync(item: _Pending) -> None:
         os.fsync(item.fd)
     except OSError as error:
         raise output_error(error, item.temporary) from None
+
+
+def _make_durable(items: list[_Pending], folder: Path) -> None:
+    """Every temporary of ``items`` on disk: one syncfs of their file system, or one fsync each."""
+    if _SYNCFS is None:
+        for item in items:
+            _fsync(item)
+        return
+    if _SYNCFS(items[0].fd) != 0:
+        code = ctypes.get_errno() or errno.EIO
+        raise output_error(OSError(code, os.strerror(code)), folder)
 
 
 def _close_and_rename(item: _Pending) -> None:
@@ -127,12 +162,12 @@ class LogBatch:
 
 
 def _commit(items: list[_Pending], folder: Path) -> tuple[list[_Pending], OutputError | None]:
-    """fsync every file, rename each to its final name, fsync the folder once: (the items renamed,
-    the error that stopped it or None). What was not renamed is removed."""
+    """Make every file durable, rename each to its final name, fsync the folder once: (the items
+    renamed, the error that stopped it or None). What was not renamed is removed."""
     committed: list[_Pending] = []
     try:
-        for item in items:
-            _fsync(item)
+        if items:
+            _make_durable(items, folder)
         for item in items:
             _close_and_rename(item)
             committed.append(item)
