@@ -77,13 +77,8 @@ def run_study(
         backend_class(backend)  # an unknown or uninstalled backend, before anything runs
     if resume and out is None:
         raise ValueError("resume=True needs out: the folder whose logs it reuses")
-    options = RunOptions(
-        backend=backend,
-        jobs=jobs,
-        executor=executor,
-        scheduler=scheduler,
-        resume=resume,
-        notes=study.advisories(),
+    options = RunOptions.for_study(
+        study, backend=backend, jobs=jobs, executor=executor, scheduler=scheduler, resume=resume
     )
     logs: dict[str, bytes] = {}
     folder = None if out is None else Path(out) / study.name

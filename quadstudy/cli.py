@@ -256,13 +256,8 @@ def run(
         from quadstudy.results.layout import SUMMARY_FILE
         from quadstudy.run.runner import RunOptions, total_fallback_steps
 
-        options = RunOptions(
-            backend=backend,
-            jobs=jobs,
-            executor=executor,
-            scheduler=scheduler,
-            resume=resume,
-            notes=study.advisories(),
+        options = RunOptions.for_study(
+            study, backend=backend, jobs=jobs, executor=executor, scheduler=scheduler, resume=resume
         )
         from quadstudy.run.stop import sigterm_raises
 

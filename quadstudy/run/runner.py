@@ -88,6 +88,11 @@ class RunOptions:
     resume: bool = False
     notes: list[str] = field(default_factory=list)  # what the run wants said (version mismatches, ...)
 
+    @classmethod
+    def for_study(cls, study: Study, **settings) -> RunOptions:
+        """The options ``settings`` (the fields above) for running ``study``, its advisories noted."""
+        return cls(**settings, notes=study.advisories())
+
 
 def with_backend(case: CaseSpec, backend: str | None) -> CaseSpec:
     """The case with its MPC backend replaced (``run --backend``); PID cases are unchanged."""
