@@ -145,12 +145,12 @@ class MPCController(Controller):
         record, write_vectors, n_u = self.record, self.write_vectors, N_INPUTS
         first_x, g, lower, upper = self.vectors
         variables, multipliers = record.variables, record.multipliers
-        warm_start = record.warm_start if self.backend.reads_warm_start else _no_warm_start
+        warm_start, reads_warm_start = record.warm_start, self.backend.reads_warm_start
         status, iterations, qp_solved = record.log.status, record.log.iterations, record.log.qp_solved
 
         def qp_step(k: int, x: np.ndarray) -> np.ndarray:
             write_vectors(k, x)
-            z, outcome, iterations[k], duals = solve(warm_start(k))
+            z, outcome, iterations[k], duals = solve(warm_start(k) if reads_warm_start else None)
             status[k], qp_solved[k] = outcome, True
             if outcome not in USABLE:
                 return self._fallback(k, x, (g, lower, upper), record.plan())
@@ -225,29 +225,24 @@ class MPCController(Controller):
         return int(np.count_nonzero(rows >= self.maps.thresholds))
 
 
-def _no_warm_start(k: int) -> None:
-    """The warm start for a backend that reads none (``Backend.reads_warm_start``)."""
-    return None
-
-
 def qp_vectors_function(
     qp: CondensedQP, maps: StepMaps
 ) -> tuple[WriteVectors, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """(write, (Mu_0 x (4,), g (n,), l (m,), u (m,))): write(k, x) puts step k's QP vectors at state x
-    into the four arrays, views of one case array q_k = [qp_rows' x; lower_rows' x] + qp_offsets[k]
-    (``StepMaps``), by two BLAS products and one axpy in place (the backend is bound to the views
-    once, ``Backend.bind``). The rows of -L come twice, the second time alone: BLAS sums the last
-    rows of a product (beyond a multiple of 4) in another order, so a second copy below the first
-    would change the bounds' last bits."""
-    qp_rows, lower_rows, qp_offsets = maps.qp_rows, maps.lower_rows, maps.qp_offsets
+    into the four arrays, views of one case array q_k = [qp_rows' x; -L x] + qp_offsets[k]
+    (``StepMaps``), by one BLAS product, one copy of its -L x rows and one axpy, in place (the backend
+    is bound to the views once, ``Backend.bind``). The rows of -L come once, at the end of the
+    product: BLAS sums the last rows of a product (beyond a multiple of 4) in another order, so a
+    second copy of them below the first would change the upper bounds' last bits."""
+    qp_rows, qp_offsets = maps.qp_rows, maps.qp_offsets
     n_u, n, m = N_INPUTS, qp.hessian.shape[0], len(qp.bound_x)
     upper_at, lower_at = n_u + n, n_u + n + m
     q = np.zeros(lower_at + m)
+    bound_rows, lower_rows = q[upper_at:lower_at], q[lower_at:]
 
     def write(k: int, x: np.ndarray) -> None:
         _dgemv(1.0, qp_rows, x, 0.0, q, 0, 1, 0, 1, 1, 1)  # q[:lower_at] = qp_rows' x, in place
-        if m:  # q[lower_at:] = -L x
-            _dgemv(1.0, lower_rows, x, 0.0, q, 0, 1, lower_at, 1, 1, 1)
+        lower_rows[...] = bound_rows  # -L x for the lower bounds too
         _daxpy(qp_offsets[k], q)
 
     return write, (q[:n_u], q[n_u:upper_at], q[lower_at:], q[upper_at:lower_at])

@@ -8,7 +8,7 @@ step (the preview is known at ``start``):
     y_k = maps_x x_k + offsets[k]        rows [u_0 (4) | every constraint row / its bound (m')] at
                                          the unconstrained minimiser (m' includes the plain
                                          condensing's box rows)
-    q_k = [qp_rows' x_k; lower_rows' x_k] + qp_offsets[k]
+    q_k = [qp_rows' x_k; -L x_k] + qp_offsets[k]
                                          the QP's vectors (QP steps only): [Mu_0 x (4) | g (n) |
                                          u (m) | l (m)], g = Gx x + Gr X_ref (eq. 4.8),
                                          u = hi0 - L x, l = lo0 - L x (the box, if any, is
@@ -37,9 +37,9 @@ ACTIVE_TOLERANCE = 1e-7
 @dataclass(frozen=True)
 class StepMaps:
     """The per-case maps of the module docstring. maps_x (4 + m', 12) Fortran order (BLAS takes it
-    without a copy); qp_rows (12, 4 + n + m) = [Mu_0; Gx; -L]' and lower_rows (12, m) = -L', each the
-    transpose of a row-major stack (BLAS's transposed product of them sums every row as the products
-    of the blocks alone did: the QPs of b7f2f9c to the bit); offsets (K, 4 + m'), qp_offsets (K, 4 + n + 2m);
+    without a copy); qp_rows (12, 4 + n + m) = [Mu_0; Gx; -L]', the transpose of a row-major stack
+    (BLAS's transposed product of it sums every row as the products of the blocks alone did: the QPs
+    of b7f2f9c to the bit); offsets (K, 4 + m'), qp_offsets (K, 4 + n + 2m);
     thresholds (m',): |row / bound| at or above which a row counts as active; first_threshold:
     their minimum; gradient_offsets (K, n), minimiser_offsets (K, n), value_offsets (K, p); windows
     (K, N r): X_ref of each step; references (K, 12): x_ref(t_k) (for the stage costs); n_rows = m'."""
@@ -47,7 +47,6 @@ class StepMaps:
     maps_x: np.ndarray
     offsets: np.ndarray
     qp_rows: np.ndarray
-    lower_rows: np.ndarray
     qp_offsets: np.ndarray
     thresholds: np.ndarray
     first_threshold: float
@@ -83,7 +82,6 @@ class StepMaps:
             maps_x=np.asfortranarray(np.vstack([u0_x, *rows_x])),
             offsets=windows @ np.vstack([u0_r, *rows_r]).T,
             qp_rows=np.vstack([qp.mu[:n_u], qp.grad_x, -qp.bound_x]).T,
-            lower_rows=np.ascontiguousarray(-qp.bound_x).T,
             qp_offsets=np.hstack(qp_offsets),
             thresholds=thresholds,
             first_threshold=float(thresholds.min(initial=1.0)),
