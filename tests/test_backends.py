@@ -2,10 +2,12 @@
 the shared vocabulary, an infeasible QP reported as not usable, a clear error for unknown names."""
 
 import numpy as np
+import proxsuite
 import pytest
 
 from quadstudy.backends import REGISTRY, BackendError, available_backends, make_backend
 from quadstudy.backends.base import STATUSES, USABLE, QPStructure
+from quadstudy.backends.proxsuite_ import DEFAULT_SETTINGS, apply_settings
 from quadstudy.controllers.base import StepLog
 from quadstudy.run.simulate import simulate
 
@@ -215,6 +217,20 @@ def test_proxsuite_takes_a_verified_active_set_guess_without_iterating():
     rerun = unguessed.solve(*vectors)
     assert rerun.iterations > 0
     np.testing.assert_allclose(rerun.z, first.z, atol=1e-12)
+
+
+def test_proxsuite_cold_solves_use_the_initial_guess_setting():
+    """A study's ``initial_guess`` (ProxQP's enum by number: 0 = none) is the cold solves' guess, as
+    when ProxQP was set up at construction: it changes the iterations, which the case log keeps."""
+    structure, vectors = random_qp(1, box=False)
+    own = {"guess_active_set": False, "polish_active_set": False}
+    default = make_backend("proxsuite", structure, own).solve(*vectors)
+    unguessed = make_backend("proxsuite", structure, {**own, "initial_guess": 0}).solve(*vectors)
+    raw = proxsuite.proxqp.dense.QP(structure.n, 0, structure.m, False)
+    apply_settings(raw.settings, {**DEFAULT_SETTINGS, "initial_guess": 0})
+    raw.init(structure.hessian, vectors[0], None, None, structure.constraints, vectors[1], vectors[2])
+    raw.solve()
+    assert unguessed.iterations == raw.results.info.iter != default.iterations
 
 
 def test_proxsuite_falls_back_on_its_previous_answer_as_a_guess():

@@ -93,8 +93,9 @@ class ProxsuiteBackend(Backend):
                 f"proxsuite warm_start must be one of {WARM_START_MODES}, not {self.warm_start!r}"
             )
         super().__init__(structure, settings)
-        apply_settings(proxsuite.proxqp.Settings(), self.settings)  # a bad setting fails here, at once
-        self._cold_guess = proxsuite.proxqp.Settings().initial_guess  # ProxQP's default for a cold solve
+        checked = proxsuite.proxqp.Settings()
+        apply_settings(checked, self.settings)  # a bad setting fails here, at once
+        self._cold_guess = checked.initial_guess  # a cold solve's: ProxQP's default, or the one set
         self._qp = None  # ProxQP, set up when first needed (``_solver``)
         self._polisher = None  # the active-set solves, built with the first solve
         self._solved_once = False
