@@ -25,7 +25,7 @@ from quadstudy.analysis.summary import TIMING_COLUMNS
 from quadstudy.backends import REGISTRY
 from quadstudy.cli import app
 from quadstudy.results.mcaplog import read_case_log, read_metadata, to_trajectory
-from quadstudy.run import executors
+from quadstudy.run import executors, runner
 from quadstudy.run.runner import RUN_RECORD, case_log_path, compute_case, reusable_outcome
 from quadstudy.study.case import CaseSpec
 from quadstudy.study.definition import load_study
@@ -302,6 +302,22 @@ def test_workers_started_ahead_run_the_items_and_unused_ones_are_ended():
     unused = list(executors._STARTED[2]._processes.values())
     executors.stop_started_workers()
     assert not executors._STARTED and unused and all(not process.is_alive() for process in unused)
+
+
+def test_fewer_items_than_started_workers_run_on_them_and_one_case_ends_them(tmp_path):
+    """A study of fewer cases than ``--jobs`` runs on the workers spawned ahead (not on a second pool
+    beside them, which doubled the processes sharing the cores); one case runs in this process, and
+    the workers spawned ahead are ended before it, not after."""
+    executors.start_workers(4, own_pid)
+    started = set(executors._STARTED[4]._processes)
+    ran_in = set(dict(executors.processes(own_pid, [0, 1, 2], jobs=3)).values())
+    assert not executors._STARTED and ran_in <= started
+    executors.start_workers(2, own_pid)
+    spawned = list(executors._STARTED[2]._processes.values())
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(runner, "compute_case", lambda case: [process.is_alive() for process in spawned])
+        [(_, alive)] = list(runner._results([None], runner.RunOptions(jobs=2), None))
+    assert not executors._STARTED and spawned and not any(alive)
 
 
 def test_schema_describes_study_files():

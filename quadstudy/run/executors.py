@@ -134,6 +134,14 @@ def stop_started_workers() -> None:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _started_pool(jobs: int) -> ProcessPoolExecutor | None:
+    """A pool ``start_workers`` spawned with ``jobs`` workers or more, None if there is none: a study
+    of fewer cases than ``--jobs`` runs on it (the spare workers idle) instead of on a second pool
+    spawned beside it."""
+    count = min((count for count in _STARTED if count >= jobs), default=None)
+    return None if count is None else _STARTED.pop(count)
+
+
 def _new_pool(jobs: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(
         max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker
@@ -142,11 +150,11 @@ def _new_pool(jobs: int) -> ProcessPoolExecutor:
 
 def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int, Any]]:
     """Run ``function`` over ``items`` in ``jobs`` worker processes (see the module docstring), a few
-    items per task (``chunk_size``); the workers ``start_workers`` spawned for ``jobs``, if any."""
+    items per task (``chunk_size``); the workers ``start_workers`` spawned, if at least ``jobs``."""
     task, size = functools.partial(_run_chunk, function), chunk_size(len(items), jobs)
     window, pending, cursor = 2 * jobs, {}, 0
     suspects: list[int] = []  # items in flight when a worker died: each runs again, alone
-    pool = _STARTED.pop(jobs, None) or _new_pool(jobs)
+    pool = _started_pool(jobs) or _new_pool(jobs)
     stopped = True
     try:
         while cursor < len(items) or pending or suspects:

@@ -315,6 +315,7 @@ def _results(cases: list[CaseSpec], options: RunOptions, client) -> Iterator[tup
         return executors.dask(compute_case, cases, client)
     if options.jobs > 1 and len(cases) > 1:
         return executors.processes(compute_case, cases, min(options.jobs, len(cases)))
+    executors.stop_started_workers()  # a run in this process (one case): they would only share its cores
     return executors.inline(compute_case, cases)
 
 
