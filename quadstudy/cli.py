@@ -245,11 +245,11 @@ def run(
         _fail([f"--executor: unknown executor {executor!r}; one of {', '.join(EXECUTORS)}"])
     if scheduler is not None and executor != "dask":
         _fail(["--scheduler: only with --executor dask"])
-    if executor == "local" and jobs > 1:  # the workers' start-up runs while the study is read
-        from quadstudy.run.runner import warm_up
+    try:  # (an interrupt while the workers are spawned ends those spawned too)
+        if executor == "local" and jobs > 1:  # the workers' start-up runs while the study is read
+            from quadstudy.run.runner import warm_up
 
-        start_workers(jobs, warm_up)
-    try:
+            start_workers(jobs, warm_up)
         study = _load(
             study_file, None if yes else Limits(max_cases, max_steps), InputLimits(max_file_size, max_horizon)
         )

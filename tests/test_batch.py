@@ -320,6 +320,17 @@ def test_fewer_items_than_started_workers_run_on_them_and_one_case_ends_them(tmp
     assert not executors._STARTED and spawned and not any(alive)
 
 
+def test_an_interrupt_while_the_workers_are_spawned_ends_them(monkeypatch):
+    """Ctrl-C as ``run --jobs`` spawns its workers (before the study is read) ends the pool started."""
+
+    def interrupted(pool, function, *args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ProcessPoolExecutor, "submit", interrupted)
+    result = CliRunner().invoke(app, ["run", "studies/step_response.yaml", "--jobs", "2", "--out", "unused"])
+    assert result.exit_code == 130 and not executors._STARTED
+
+
 def test_schema_describes_study_files():
     import json
 
