@@ -2,10 +2,14 @@
 condensed QP per MPC problem, the step maps per (QP, reference, sample times) (and the DARE, as
 before). Sharing it changes no bit of any result."""
 
+import sys
+import threading
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
-from quadstudy.controllers.mpc import problem
+from quadstudy.controllers.mpc import problem, steps
 from quadstudy.controllers.mpc.condensing import CONDENSED
 from quadstudy.controllers.mpc.steps import STEP_MAPS
 from quadstudy.run.simulate import simulate
@@ -101,3 +105,34 @@ def test_step_maps_are_shared_only_between_equal_references_and_times(make_case)
     ):
         simulate(case)
     assert len(STEP_MAPS) == 4
+
+
+@dataclass(frozen=True)
+class _Maps:
+    array: np.ndarray
+
+
+def test_step_maps_added_from_two_threads_at_once(monkeypatch):
+    """Cases computed in threads of one process (Dask workers) add step maps at the same time: the
+    cache's size is summed over a copy of its entries, not over the dict another thread changes."""
+    monkeypatch.setattr(steps, "STEP_MAPS", {})
+    monkeypatch.setattr(steps, "_built_maps", lambda *case: _Maps(np.zeros(1)))
+    qps, errors, interval = [object() for _ in range(1000)], [], sys.getswitchinterval()
+
+    def add(first: int) -> None:
+        try:
+            for qp in qps[first::2]:
+                steps.case_maps(qp, "reference", np.zeros(1), 0.1, False)
+        except RuntimeError as error:
+            errors.append(error)
+
+    threads = [threading.Thread(target=add, args=(first,)) for first in (0, 1)]
+    sys.setswitchinterval(1e-6)  # a thread switch at nearly every bytecode
+    try:
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert not errors and len(steps.STEP_MAPS) == len(qps)

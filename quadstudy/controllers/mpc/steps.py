@@ -117,7 +117,7 @@ def case_maps(qp: CondensedQP, reference, time: np.ndarray, ts: float, velocity_
         value for value in (getattr(maps, f.name) for f in fields(maps)) if isinstance(value, np.ndarray)
     ]
     size = sum(array.nbytes for array in arrays)
-    if sum(cached[2] for cached in STEP_MAPS.values()) + size > MAPS_CACHE_BYTES:
+    if sum(cached[2] for cached in list(STEP_MAPS.values())) + size > MAPS_CACHE_BYTES:  # (threads: a copy)
         STEP_MAPS.clear()
     for array in arrays:
         array.setflags(write=False)
