@@ -161,6 +161,25 @@ def test_a_failed_syncfs_fails_its_batch_and_keeps_the_logs_before(tmp_path, mon
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "b.mcap"]  # c's temporary removed
 
 
+@pytest.mark.parametrize("refusal", [errno.ENOSYS, errno.EPERM])
+def test_a_syncfs_refused_by_a_seccomp_filter_falls_back_to_an_fsync_per_log(tmp_path, monkeypatch, refusal):
+    """A container or sandbox may forbid syncfs (ENOSYS or EPERM, whatever the data): each log is
+    fsynced then, as where there is no syncfs, instead of every batch failing the run."""
+    fsynced, real_fsync = [], os.fsync
+
+    def forbidden(fd):
+        ctypes.set_errno(refusal)
+        return -1
+
+    monkeypatch.setattr(commit, "_SYNCFS", forbidden)
+    monkeypatch.setattr(commit.os, "fsync", lambda fd: fsynced.append(fd) or real_fsync(fd))
+    with LogBatch(tmp_path, max_files=2, max_seconds=1e9) as batch:
+        for name in "abc":
+            batch.add(tmp_path / f"{name}.mcap", name.encode(), lambda: None)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "b.mcap", "c.mcap"]
+    assert len(fsynced) == 3 + 2  # each log, and the folder once per batch
+
+
 def test_a_batch_commits_a_log_that_waited_max_seconds(tmp_path):
     now = [0.0]
     batch = LogBatch(tmp_path, max_files=100, max_seconds=1.0, clock=lambda: now[0])

@@ -71,15 +71,21 @@ def _fsync(item: _Pending) -> None:
         raise output_error(error, item.temporary) from None
 
 
+#: What syncfs fails with where it may not be called (a seccomp filter: a container's, a sandbox's),
+#: which says nothing of the data: the files are fsynced instead.
+_SYNCFS_REFUSED = (errno.ENOSYS, errno.EPERM, errno.EACCES)
+
+
 def _make_durable(items: list[_Pending], folder: Path) -> None:
     """Every temporary of ``items`` on disk: one syncfs of their file system, or one fsync each."""
-    if _SYNCFS is None:
-        for item in items:
-            _fsync(item)
-        return
-    if _SYNCFS(items[0].fd) != 0:
+    if _SYNCFS is not None:
+        if _SYNCFS(items[0].fd) == 0:
+            return
         code = ctypes.get_errno() or errno.EIO
-        raise output_error(OSError(code, os.strerror(code)), folder)
+        if code not in _SYNCFS_REFUSED:
+            raise output_error(OSError(code, os.strerror(code)), folder)
+    for item in items:
+        _fsync(item)
 
 
 def _close_and_rename(item: _Pending) -> None:
