@@ -406,3 +406,16 @@ def test_every_message_is_the_text_orjson_gives_its_object():
     assert len(payloads) == 40 * 9 + 1  # 6 data topics, 3 scene topics per sample, the paths once
     assert all(orjson.dumps(orjson.loads(p)) == p for p in payloads)
     assert read_case_log(data).topics["/solver"]["status"][5] == traj.solver_status[5]
+
+
+def test_only_short_repeated_templates_are_kept(monkeypatch):
+    """A long case's repeated message templates are built for it, not kept (16 long cases held ~1 GB)."""
+    from quadstudy.results import jsonrows
+
+    jsonrows._cached_joined.cache_clear()
+    monkeypatch.setattr(jsonrows, "CACHED_TEMPLATE_BYTES", 1000)
+    templates = (b'{"a":%s}', b'{"b":%s}')
+    assert jsonrows._repeated(templates, 10) == jsonrows._ROW_END.join(templates * 10)
+    assert jsonrows._cached_joined.cache_info().currsize == 1
+    assert jsonrows._repeated(templates, 1000) == jsonrows._ROW_END.join(templates * 1000)
+    assert jsonrows._cached_joined.cache_info().currsize == 1

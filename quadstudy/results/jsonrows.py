@@ -57,8 +57,23 @@ def fill_list(template: bytes, rows: int, tokens: list[bytes]) -> bytes:
     return b"[" + (b",".join([template] * rows) % tuple(tokens)) + b"]"
 
 
-@functools.lru_cache(maxsize=16)  # a sweep's cases share a few sample counts (K = 1000: ~3 MB)
+#: The longest repeated template kept (``_repeated``): a case of K samples needs ~3 kB x K.
+CACHED_TEMPLATE_BYTES = 4 * 2**20
+
+
 def _repeated(templates: tuple[bytes, ...], rows: int) -> bytes:
+    """The templates of ``rows`` rows, one after the other, rows separated by ``_ROW_END``; kept per
+    process for up to 16 sample counts when at most ``CACHED_TEMPLATE_BYTES`` (a sweep's cases share a
+    few counts; 16 long cases would hold a gigabyte)."""
+    if rows * sum(len(template) for template in templates) > CACHED_TEMPLATE_BYTES:
+        return _joined(templates, rows)
+    return _cached_joined(templates, rows)
+
+
+def _joined(templates: tuple[bytes, ...], rows: int) -> bytes:
     if any(_ROW_END in template for template in templates):
         raise ValueError("a message template must be compact JSON, without a newline")
     return _ROW_END.join(templates * rows)
+
+
+_cached_joined = functools.lru_cache(maxsize=16)(_joined)

@@ -22,9 +22,9 @@ from quadstudy.study.case import CaseSpec
 from quadstudy.vehicle.model import N_INPUTS, N_STATES, LinearModel
 from quadstudy.vehicle.plants import make_plant
 
-NO_RATE = np.zeros(0)
+NO_RATE = np.zeros(0)  # the controller-state input of a controller without a ContinuousLaw
 #: |x|^2 below this share of limit^2 puts every entry within the divergence limit, round-off included.
-_SURELY_WITHIN = 1.0 - 1e-12  # the controller-state input of a controller without a ContinuousLaw
+_SURELY_WITHIN = 1.0 - 1e-12
 
 
 def case_models(case: CaseSpec) -> tuple[LinearModel, LinearModel]:

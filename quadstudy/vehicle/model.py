@@ -145,11 +145,12 @@ class LinearModel:
     def at_hover(cls, params: QuadParams, ts: float) -> LinearModel:
         """The model of ``params`` at ``ts``, built once per process (``HOVER_MODELS``)."""
         key = (params, ts)
-        if key not in HOVER_MODELS:
+        model = HOVER_MODELS.get(key)  # read once: another thread (a threaded Dask worker) may clear it
+        if model is None:
             if len(HOVER_MODELS) >= CACHE_SIZE:
                 HOVER_MODELS.clear()
-            HOVER_MODELS[key] = cls.linearised(params, ts)
-        return HOVER_MODELS[key]
+            model = HOVER_MODELS[key] = cls.linearised(params, ts)
+        return model
 
     @classmethod
     def linearised(cls, params: QuadParams, ts: float) -> LinearModel:

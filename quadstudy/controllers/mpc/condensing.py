@@ -106,7 +106,8 @@ CACHE_SIZE = 64
 def condense_problem(problem: MPCProblem) -> CondensedQP:
     """The condensed QP of ``problem``, built once per process (``CONDENSED``)."""
     key = problem.key()
-    if key not in CONDENSED:
+    qp = CONDENSED.get(key)  # read once: another thread (a threaded Dask worker) may clear the cache
+    if qp is None:
         if len(CONDENSED) >= CACHE_SIZE:
             CONDENSED.clear()
         qp = condense(
@@ -126,7 +127,7 @@ def condense_problem(problem: MPCProblem) -> CondensedQP:
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
         CONDENSED[key] = qp
-    return CONDENSED[key]
+    return qp
 
 
 def condense(
