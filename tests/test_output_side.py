@@ -130,6 +130,7 @@ def test_a_batch_is_made_durable_by_one_syncfs_or_one_fsync_per_log(tmp_path, mo
     synced, fsynced = [], []
     real_fsync = os.fsync
     monkeypatch.setattr(commit, "_SYNCFS", (lambda fd: synced.append(fd) or 0) if syncfs else None)
+    monkeypatch.setattr(commit, "_syncfs_trusted", lambda folder: True)
     monkeypatch.setattr(commit.os, "fsync", lambda fd: fsynced.append(fd) or real_fsync(fd))
     monkeypatch.setattr(atomic.os, "fsync", lambda fd: fsynced.append(fd) or real_fsync(fd))
     with LogBatch(tmp_path, max_files=3, max_seconds=1e9) as batch:
@@ -151,6 +152,7 @@ def test_a_failed_syncfs_fails_its_batch_and_keeps_the_logs_before(tmp_path, mon
         return 0
 
     monkeypatch.setattr(commit, "_SYNCFS", syncfs)
+    monkeypatch.setattr(commit, "_syncfs_trusted", lambda folder: True)
     batch = LogBatch(tmp_path, max_files=2, max_seconds=1e9)
     for name in "ab":
         batch.add(tmp_path / f"{name}.mcap", b"x", lambda: None)
@@ -172,12 +174,49 @@ def test_a_syncfs_refused_by_a_seccomp_filter_falls_back_to_an_fsync_per_log(tmp
         return -1
 
     monkeypatch.setattr(commit, "_SYNCFS", forbidden)
+    monkeypatch.setattr(commit, "_syncfs_trusted", lambda folder: True)
     monkeypatch.setattr(commit.os, "fsync", lambda fd: fsynced.append(fd) or real_fsync(fd))
     with LogBatch(tmp_path, max_files=2, max_seconds=1e9) as batch:
         for name in "abc":
             batch.add(tmp_path / f"{name}.mcap", name.encode(), lambda: None)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.mcap", "b.mcap", "c.mcap"]
     assert len(fsynced) == 3 + 2  # each log, and the folder once per batch
+
+
+@pytest.mark.parametrize(
+    ("release", "kind", "trusted"),
+    [
+        ("6.1.0-18-amd64", "ext4", True),
+        ("5.8.0", "xfs", True),
+        ("4.18.0-513.el8", "ext4", False),
+        ("6.1.0", "fuse.sshfs", False),
+        ("6.1.0", "nfs4", False),
+        ("6.1.0", None, False),
+    ],
+)
+def test_syncfs_is_trusted_only_on_local_file_systems_of_linux_5_8_on(monkeypatch, release, kind, trusted):
+    """Before 5.8 syncfs reports no write-back error; FUSE and network file systems may not write out
+    on syncfs what an fsync would: there each log is fsynced."""
+    commit._syncfs_trusted.cache_clear()
+    monkeypatch.setattr(commit.os, "uname", lambda: os.uname_result(("Linux", "host", release, "", "x86_64")))
+    monkeypatch.setattr(commit, "_file_system_type", lambda path: kind)
+    assert commit._syncfs_trusted("/some/folder") is trusted
+    commit._syncfs_trusted.cache_clear()
+
+
+def test_the_file_system_of_a_folder_is_its_deepest_mount_points(tmp_path, monkeypatch):
+    mountinfo = tmp_path / "mountinfo"
+    mountinfo.write_text(
+        "22 1 0:21 / / rw - ext4 /dev/vda rw\n"
+        "23 22 0:22 / /mnt/my\\040disk rw shared:1 - fuse.sshfs host: rw\n"
+        "24 22 0:23 / /mnt/myd rw - xfs /dev/vdb rw\n"
+    )
+    real_path = Path
+
+    monkeypatch.setattr(commit, "Path", lambda p: mountinfo if p == "/proc/self/mountinfo" else real_path(p))
+    assert commit._file_system_type("/mnt/my disk/results") == "fuse.sshfs"
+    assert commit._file_system_type("/mnt/myd/results") == "xfs"
+    assert commit._file_system_type("/mnt/my") == "ext4"
 
 
 def test_a_batch_commits_a_log_that_waited_max_seconds(tmp_path):

@@ -7,17 +7,18 @@ are waiting or the oldest has waited ``max_seconds``, it commits them: every tem
 durable, then every one is renamed to its final name, then the folder is fsynced once. The commit
 runs in a thread, one batch at a time, while the run goes on computing and writing the next batch.
 
-On Linux the temporaries are made durable by one ``syncfs`` of their file system (``_SYNCFS``)
-instead of one fsync each: on ext4 every fsync commits the journal, and 64 of them per batch cost
-the 2,000-case sweep ~0.7 s of its ~5 s (the kernel's work slows the computing thread too). syncfs
-also writes out other programs' pending data on that file system, and it reports a write-back error
-of any file there (Linux 5.8+), which then fails the batch. Elsewhere, one fsync per file.
+On Linux (5.8 on, local file systems: ``SYNCFS_FILE_SYSTEMS``) the temporaries are made durable by
+one ``syncfs`` of their file system (``_SYNCFS``) instead of one fsync each: on ext4 every fsync
+commits the journal, and 64 of them per batch cost the 2,000-case sweep ~0.7 s of its ~5 s (the
+kernel's work slows the computing thread too). syncfs also writes out other programs' pending data
+on that file system, and it reports a write-back error of any file there (Linux 5.8+), which then
+fails the batch. Elsewhere, one fsync per file.
 
 The promise (docs/failure-modes.md):
 - crash or ``kill -9`` of the run: a log exists under its final name only once its bytes were all
   written (it was renamed from a complete temporary), so every log ``--resume`` finds is whole;
   temporaries are removed by the next run;
-- power loss: a log under its final name was fsynced before the rename, so it is whole too; the
+- power loss: a log under its final name was made durable before the rename, so it is whole too; the
   renames of the last uncommitted batch (at most ``max_files`` logs, about ``max_seconds`` of work)
   may be lost, and ``--resume`` runs those cases again;
 - a case is reported finished (``on_durable``) only once its batch is committed.
@@ -27,7 +28,9 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import functools
 import os
+import re
 import sys
 import time
 from collections.abc import Callable
@@ -76,9 +79,43 @@ def _fsync(item: _Pending) -> None:
 _SYNCFS_REFUSED = (errno.ENOSYS, errno.EPERM, errno.EACCES)
 
 
+#: Local file systems whose syncfs writes every file's data and metadata (as an fsync of each would),
+#: used from Linux 5.8 on, whose syncfs reports write-back errors. Elsewhere (FUSE, network file
+#: systems, an older kernel) each log is fsynced.
+SYNCFS_FILE_SYSTEMS = frozenset({"ext4", "xfs", "btrfs", "f2fs", "tmpfs"})
+
+
+@functools.lru_cache(maxsize=64)
+def _syncfs_trusted(folder: str) -> bool:
+    """Whether syncfs makes the files of ``folder`` durable and reports their write-back errors."""
+    version = re.match(r"(\d+)\.(\d+)", os.uname().release) if hasattr(os, "uname") else None
+    if version is None or (int(version[1]), int(version[2])) < (5, 8):
+        return False
+    return _file_system_type(os.path.realpath(folder)) in SYNCFS_FILE_SYSTEMS
+
+
+def _file_system_type(path: str) -> str | None:
+    """The type of the file system holding ``path`` (an absolute real path): that of its deepest
+    mount point in /proc/self/mountinfo, None when it cannot be read."""
+    try:
+        lines = Path("/proc/self/mountinfo").read_text().splitlines()
+    except OSError:
+        return None
+    deepest, kind = "", None
+    for line in lines:
+        fields = line.split(" ")
+        if "-" not in fields[6:] or len(fields) < 5:
+            continue
+        mount = re.sub(r"\\([0-7]{3})", lambda octal: chr(int(octal[1], 8)), fields[4])
+        inside = path == mount or path.startswith(mount.rstrip("/") + "/")
+        if inside and len(mount) >= len(deepest):
+            deepest, kind = mount, fields[fields.index("-", 6) + 1]
+    return kind
+
+
 def _make_durable(items: list[_Pending], folder: Path) -> None:
     """Every temporary of ``items`` on disk: one syncfs of their file system, or one fsync each."""
-    if _SYNCFS is not None:
+    if _SYNCFS is not None and _syncfs_trusted(str(folder)):
         if _SYNCFS(items[0].fd) == 0:
             return
         code = ctypes.get_errno() or errno.EIO
