@@ -294,7 +294,9 @@ def test_a_pool_that_breaks_between_submissions_loses_no_unsent_item(monkeypatch
 def test_workers_started_ahead_run_the_items_and_unused_ones_are_ended():
     """``start_workers`` spawns the pool that the next ``processes`` run of as many workers takes
     over (the items run in the processes that ran the warm-up); a pool no run takes is ended."""
+    handler = signal.getsignal(signal.SIGINT)
     executors.start_workers(2, own_pid)
+    assert signal.getsignal(signal.SIGINT) is handler  # ignored only while the workers were spawned
     started = set(executors._STARTED[2]._processes)  # the pids of the workers spawned
     ran_in = set(dict(executors.processes(own_pid, list(range(8)), jobs=2)).values())
     assert not executors._STARTED and len(started) == 2 and ran_in <= started

@@ -120,9 +120,26 @@ def start_workers(jobs: int, warm_up: Callable[[], Any]) -> None:
     ``warm_up`` (a picklable function: the imports the items will need), so that their start-up runs
     while this process goes on. ``stop_started_workers`` ends them if no run takes them."""
     if jobs not in _STARTED:
-        _STARTED[jobs] = pool = _new_pool(jobs)
-        for _ in range(jobs):
-            pool.submit(warm_up)
+        with _interrupts_ignored_by_children():
+            _STARTED[jobs] = pool = _new_pool(jobs)
+            for _ in range(jobs):  # each submit spawns a worker
+                pool.submit(warm_up)
+
+
+@contextmanager
+def _interrupts_ignored_by_children() -> Iterator[None]:
+    """SIGINT ignored while the block spawns processes, which keep it ignored from their start (an
+    ignored signal stays ignored across exec): a Ctrl-C while a worker starts, before its initializer
+    ignores it, would print the worker's traceback (the main process stops the workers itself). A
+    Ctrl-C in these few milliseconds is lost. Only from the main thread (where signals are set)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def stop_started_workers() -> None:
