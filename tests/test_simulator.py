@@ -91,3 +91,62 @@ def test_a_state_diverges_exactly_when_an_entry_is_past_the_limit_or_not_finite(
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             assert (check(state) != "") == beyond, state
+
+
+class _Clock:
+    """A clock whose every reading is 1,000 ns after the last."""
+
+    def __init__(self) -> None:
+        self.now = 0
+
+    def perf_counter_ns(self) -> int:
+        self.now += 1000
+        return self.now
+
+
+def test_a_steps_setup_time_is_left_out_of_its_solve_time(make_case, monkeypatch):
+    """What a step spent setting up for the case (``ControlAction.setup_ns``: a solver set up when
+    first needed) is not counted as its solve time, and counts only once."""
+    from quadstudy.run import simulate as simulation
+
+    case = make_case(
+        reference={"kind": "hover", "position": [0, 0, 1]}, duration=1.0, controller={"kind": "mpc"}
+    )
+    controller = case.controller.build()
+    start = controller.start
+
+    def start_reporting(*args):
+        start(*args)
+        step = controller.step
+
+        def step_with_setup(k, x):
+            action = step(k, x)
+            action.setup_ns += 400 if k == 2 else 0
+            return action
+
+        controller.step = step_with_setup
+
+    controller.start = start_reporting
+    monkeypatch.setattr(simulation, "clock", _Clock())
+    times = simulate(case, controller).solve_time_us
+    np.testing.assert_array_equal(times, [1.0, 1.0, 0.6, 1.0, 1.0, 1.0])  # 6 samples in 1 s
+
+
+def test_proxsuite_reports_its_setup_once_when_it_sets_up(make_case):
+    """ProxQP is set up when a solve first needs it (4076472), and the backend says how long that
+    took once (``take_setup_ns``)."""
+    from quadstudy.backends import make_backend
+    from quadstudy.controllers.base import StepLog
+    from quadstudy.run.simulate import case_models
+
+    case = make_case(controller={"kind": "mpc", "horizon": 4, "backend": "proxsuite"})
+    controller = case.controller.build()
+    _, model = case_models(case)
+    controller.start(model, case.reference, 0.2 * np.arange(case.samples), StepLog.empty(case.samples), None)
+    backend = make_backend("proxsuite", controller.qp.structure, {"guess_active_set": False})
+    assert backend.take_setup_ns() == 0
+    g, lower, upper = controller.qp_vectors(0, np.zeros(12))
+    backend.solve(g, lower - 1.0, upper + 1.0, None, None)
+    assert backend.take_setup_ns() > 0 and backend.take_setup_ns() == 0
+    backend.solve(g, lower - 1.0, upper + 1.0, None, None)
+    assert backend.take_setup_ns() == 0

@@ -175,6 +175,14 @@ class Backend(ABC):
 
         return solve
 
+    def take_setup_ns(self) -> int:
+        """The time (ns) spent since the last call setting up what ``solve`` set up when first
+        needed (not a solve's own work), then 0; always 0 for a backend that sets up at once."""
+        return 0
+
+    #: Whether the backend sets some of its structure up when first needed (``take_setup_ns``).
+    defers_setup = False
+
     @property
     def reads_warm_start(self) -> bool:
         """Whether ``solve`` reads its ``warm_start`` (False: the caller may pass None, for free)."""

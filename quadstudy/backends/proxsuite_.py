@@ -15,6 +15,8 @@ invalid pointer``); such QPs are solved cold.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import proxsuite
 
@@ -82,6 +84,7 @@ def apply_settings(target, settings: dict) -> None:
 
 class ProxsuiteBackend(Backend):
     name = "proxsuite"
+    defers_setup = True
 
     def __init__(self, structure: QPStructure, settings: dict | None = None) -> None:
         settings = {**OWN_SETTINGS, **DEFAULT_SETTINGS, **(settings or {})}
@@ -97,6 +100,7 @@ class ProxsuiteBackend(Backend):
         apply_settings(checked, self.settings)  # a bad setting fails here, at once
         self._cold_guess = checked.initial_guess  # a cold solve's: ProxQP's default, or the one set
         self._qp = None  # ProxQP, set up when first needed (``_solver``)
+        self._setup_ns = 0  # the time set-up took (ProxQP, the polisher), until ``take_setup_ns``
         self._polisher = None  # the active-set solves, built with the first solve
         self._solved_once = False
         self._no_equalities = np.zeros(0)
@@ -106,6 +110,7 @@ class ProxsuiteBackend(Backend):
         0.1-1 ms, most of a short case's set-up, and many cases never solve a QP, or never need
         ProxQP when a guessed active set verifies); identical to one initialised at construction."""
         if self._qp is None:
+            started = time.perf_counter_ns()
             structure = self.structure
             n, m = structure.n, structure.m
             qp = proxsuite.proxqp.dense.QP(n, 0, m, structure.box)
@@ -114,11 +119,18 @@ class ProxsuiteBackend(Backend):
             box = (np.full(n, -np.inf), np.full(n, np.inf)) if structure.box else ()
             qp.init(structure.hessian, np.zeros(n), None, None, structure.constraints, zeros_m, zeros_m, *box)
             self._qp = qp
+            self._setup_ns += time.perf_counter_ns() - started
         return self._qp
 
+    def take_setup_ns(self) -> int:
+        taken, self._setup_ns = self._setup_ns, 0
+        return taken
+
     def solve(self, g, lower, upper, lb, ub, warm_start=None) -> QPResult:
-        if self._polisher is None and (self.polish or self.guess):
+        if self._polisher is None and (self.polish or self.guess):  # set-up too (``take_setup_ns``)
+            started = time.perf_counter_ns()
             self._polisher = ActiveSetPolish(self.structure)
+            self._setup_ns += time.perf_counter_ns() - started
         if self.guess:
             answer = self._polisher.answer_without_solver(g, lower, upper, lb, ub, warm_start)
             if answer is not None:

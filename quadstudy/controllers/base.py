@@ -47,11 +47,14 @@ class ControlAction:
 
     u: (4,) held input (N). impulse: (4,) rotor impulses (N s) applied at t_k, or None.
     rate: (nc,) held controller-state rate input of the ``ContinuousLaw``, or None.
+    setup_ns: time (ns) the step spent setting something up for the case (a solver set up when first
+    needed), which the simulator leaves out of the step's solve time and resets to 0.
     """
 
     u: np.ndarray
     impulse: np.ndarray | None = None
     rate: np.ndarray | None = None
+    setup_ns: int = 0
 
 
 class Controller(ABC):

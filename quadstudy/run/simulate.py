@@ -82,7 +82,9 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
             measured[k] = seen
         started = clock.perf_counter_ns()
         action = controller.step(k, seen)
-        solve_time[k] = (clock.perf_counter_ns() - started) * 1e-3
+        solve_time[k] = (clock.perf_counter_ns() - started - action.setup_ns) * 1e-3
+        if action.setup_ns:
+            action.setup_ns = 0
         plant.kick(x, action.impulse, impulses[k])
         inputs[k] = action.u if law is None else law.input(action.u, x, augmented[N_STATES:])
         if law is not None and law.bound is not None:  # the plant clips inside the interval: count it at t_k

@@ -74,6 +74,8 @@ class MPCController(Controller):
         self.record = CaseRecord(len(time), log, qp, self.maps)
         self.write_vectors, self.vectors = qp_vectors_function(qp, self.maps)
         self.backend, solve = self._solver(problem, qp, self.maps.windows)
+        if getattr(self.backend, "defers_setup", False):  # (the sparse solver is not a Backend)
+            solve = _with_setup_reported(solve, self.backend, self.record.action)
         log.status[:] = UNCONSTRAINED  # every step is a shortcut step until it runs the QP
         self.step = self._step_function(solve)
 
@@ -223,6 +225,20 @@ class MPCController(Controller):
         if qp.box_bound is not None:
             rows = np.concatenate([rows, np.abs(z) / qp.box_bound])
         return int(np.count_nonzero(rows >= self.maps.thresholds))
+
+
+def _with_setup_reported(solve: BoundSolve, backend, action: ControlAction) -> BoundSolve:
+    """``solve``, adding to ``action.setup_ns`` the time the backend spent setting itself up in it
+    (``Backend.take_setup_ns``): the simulator leaves it out of the step's solve time, as it leaves
+    out the set-up of a backend that sets up at ``start``."""
+    take_setup_ns = backend.take_setup_ns
+
+    def solve_reporting_setup(warm_start: WarmStart | None) -> Solution:
+        solution = solve(warm_start)
+        action.setup_ns += take_setup_ns()
+        return solution
+
+    return solve_reporting_setup
 
 
 def qp_vectors_function(
