@@ -85,6 +85,10 @@ def test_a_state_diverges_exactly_when_an_entry_is_past_the_limit_or_not_finite(
         state[5] = edge
         states.append(state)
     states.append(np.full(12, limit / np.sqrt(12)))  # |x|^2 = limit^2, every entry well within
+    for alone in (limit, np.nextafter(limit, np.inf), limit * (1 + 1e-6)):  # one entry, the rest 0
+        state = np.zeros(12)
+        state[2] = alone
+        states.append(state)
     check = divergence_check(limit)
     for state in states:
         beyond = not np.all(np.isfinite(state)) or np.abs(state).max() > limit
