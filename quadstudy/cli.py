@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import math
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Literal
@@ -246,7 +247,9 @@ def run(
     if scheduler is not None and executor != "dask":
         _fail(["--scheduler: only with --executor dask"])
     try:  # (an interrupt while the workers are spawned ends those spawned too)
-        if executor == "local" and jobs > 1:  # the workers' start-up runs while the study is read
+        # the workers' start-up runs while the study is read (no more than the cores: --jobs beyond
+        # them, or beyond the study's cases, is for the run to size once the study is known)
+        if executor == "local" and 1 < jobs <= (os.cpu_count() or 1):
             from quadstudy.run.runner import warm_up
 
             start_workers(jobs, warm_up)

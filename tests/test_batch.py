@@ -392,3 +392,15 @@ def test_a_fresh_step_case_log_is_reused_as_it_is(tmp_path, controller):
     case_log_path(tmp_path, case.id).write_bytes(result.log)
     notes = []
     assert reusable_outcome(case, tmp_path, notes) is not None, notes
+
+
+def test_workers_are_spawned_ahead_only_up_to_the_cores(tmp_path, monkeypatch):
+    """`run --jobs N` spawns its workers before reading the study only for N within the machine's
+    cores: a huge --jobs (or one beyond the study's cases) is sized by the run, once the study is known."""
+    started = []
+    monkeypatch.setattr(executors, "start_workers", lambda jobs, warm_up: started.append(jobs))
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    study = write(tmp_path, "study: tiny\nbase: {duration: 0.4, controller: {kind: pid}}\n")
+    assert run(study, "--out", tmp_path / "a", "--jobs", "100000").exit_code == 0
+    assert run(study, "--out", tmp_path / "b", "--jobs", "2").exit_code == 0
+    assert started == [2]
