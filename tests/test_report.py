@@ -372,6 +372,22 @@ def test_compare_accepts_the_stated_tolerances():
     assert golden.compare(records(samples={"value": 80}), records(), "paper") == []  # diverged: status only
 
 
+def test_compare_allows_a_growing_v_star_its_spread_between_blas_kernels():
+    """stage path3d N=4's worst V* growth: 116044.16 on the golden file's Intel machine, 116044.96 on
+    AMD Zen (6.9e-6): the same code; 2e-4 is beyond what the kernels spread."""
+    grown = {"value": 116044.15941623179}
+    assert (
+        golden.compare(
+            records(lyapunov_worst={"value": 116044.96055750389}), records(lyapunov_worst=grown), "p"
+        )
+        == []
+    )
+    (line,) = golden.compare(
+        records(lyapunov_worst={"value": 116044.15941623179 * (1 + 2e-4)}), records(lyapunov_worst=grown), "p"
+    )
+    assert "allowed rel 0.0001" in line
+
+
 def test_compare_names_every_drifted_cell():
     drifted = records(
         **{"10": {"value": 0.28000056}}, lyapunov_worst={"value": 2e-6}, samples={"status": "ok"}

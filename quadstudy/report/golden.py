@@ -45,6 +45,13 @@ class Tolerance:
 #: QPs solved to 1e-9 (SPEC section 2): run to run on one machine they agree to about 5e-9.
 DEFAULT = Tolerance(1e-6, 0.0, "exact computation (QPs solved to 1e-9, SPEC 2)")
 EXACT = Tolerance(0.0, 0.0, "configuration or count: nothing is rounded")
+#: The V* columns of the stability table, relative: on the path cases that cannot follow it (stage
+#: path3d N=4: the thrust limit active at all 101 steps), ProxQP's answers to 1e-9 residuals move by up to
+#: 2e-3 N from one OpenBLAS kernel to another (its iterations at step 8 by 13), and V*'s largest growth
+#: (8.8e4) by 5.6e-6 (this golden file's Intel machine against AMD Zen or OPENBLAS_CORETYPE=Haswell) to
+#: 9.2e-6 (Sandybridge); the same on b7f2f9c's code. 1e-4 holds them ten times over.
+STABILITY_REL = 1e-4
+STABILITY_REASON = "their V* moves by up to 1e-5 between CPUs' BLAS kernels"
 #: (table, column) -> tolerance; (table, "*") for a whole table; anything else ``DEFAULT``.
 TOLERANCES = {
     ("1", "*"): EXACT,  # parameters read back from the logged case definitions
@@ -54,16 +61,18 @@ TOLERANCES = {
     ("stability", "lyapunov_violations"): EXACT,
     ("diverged", "*"): EXACT,
     ("stability", "vstar_max_increase"): Tolerance(
+        STABILITY_REL,
         1e-6,
-        1e-6,
-        "a difference of V* values of 1e2..1e4: where V* does not grow it is round-off "
-        "(1e-11 .. 1e-8, varying run to run), which no relative tolerance pins; 1e-6 in cost units",
+        "a difference of V* values of 1e2..1e5 on loops that cannot follow the path "
+        f"({STABILITY_REASON}); where V* does not grow it is round-off (1e-11 .. 1e-8, varying run to "
+        "run), which no relative tolerance pins; 1e-6 in cost units",
     ),
     ("stability", "lyapunov_worst"): Tolerance(
+        STABILITY_REL,
         1e-6,
-        1e-6,
-        "V*(k+1) - V*(k) + l on cases that decrease as they should is round-off (1e-11 .. 1e-8, "
-        "varying run to run); 1e-6 in cost units",
+        f"V*(k+1) - V*(k) + l of 1e2..1e5 on loops that cannot follow the path ({STABILITY_REASON}); "
+        "on cases that decrease as they should it is round-off (1e-11 .. 1e-8, varying run to run); "
+        "1e-6 in cost units",
     ),
     ("disturbance", "final_deviation_m"): Tolerance(
         1e-6, 1e-9, "after recovery the error is round-off (1e-12 m) or a decaying tail; 1 nm absolute"
