@@ -28,6 +28,7 @@ from quadstudy.backends.base import USABLE, BoundSolve, Solution, WarmStart
 from quadstudy.controllers.base import ControlAction, Controller
 from quadstudy.controllers.mpc.condensing import CondensedQP, condense_problem
 from quadstudy.controllers.mpc.fallback import fallback_input
+from quadstudy.controllers.mpc.kernel import step_kernel
 from quadstudy.controllers.mpc.plan import Plan
 from quadstudy.controllers.mpc.problem import MPCProblem
 from quadstudy.controllers.mpc.soft import SoftQP
@@ -53,6 +54,7 @@ class MPCController(Controller):
         self.record: CaseRecord | None = None
         self.write_vectors: WriteVectors | None = None
         self.vectors: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.qp_array: np.ndarray | None = None  # the case's q_k, of which ``vectors`` are views
 
     @property
     def solver_settings(self) -> dict:
@@ -72,7 +74,7 @@ class MPCController(Controller):
         self.qp = qp = condense_problem(problem)
         self.maps = case_maps(qp, reference, time, model.ts, spec.velocity_reference)
         self.record = CaseRecord(len(time), log, qp, self.maps)
-        self.write_vectors, self.vectors = qp_vectors_function(qp, self.maps)
+        self.write_vectors, self.vectors, self.qp_array = qp_vectors_function(qp, self.maps)
         self.backend, solve = self._solver(problem, qp, self.maps.windows)
         if getattr(self.backend, "defers_setup", False):  # (the sparse solver is not a Backend)
             solve = _with_setup_reported(solve, self.backend, self.record.action)
@@ -114,13 +116,18 @@ class MPCController(Controller):
 
     def _step_function(self, solve: BoundSolve | None):
         """The per-step function: the shortcut when the unconstrained minimiser is feasible (or there
-        are no constraints), else the QP step."""
+        are no constraints), else the QP step; compiled (``kernel.py``) where it can be."""
         maps, record, n_u = self.maps, self.record, N_INPUTS
         maps_x, offsets, n_rows = maps.maps_x, maps.offsets, maps.n_rows
         states, applied, action, log = record.states, record.applied, record.action, record.log
         first_threshold, thresholds = maps.first_threshold, maps.thresholds
         shortcut = self.spec.shortcut or solve is None
-        qp_step = None if solve is None else self._qp_step_function(solve)
+        kernel = None
+        if self.spec.formulation != "sparse":  # (the sparse QP's vectors include its own)
+            kernel = step_kernel(maps, record, self.qp_array, len(self.qp.bound_x), shortcut)
+        qp_step = None if solve is None else self._qp_step_function(solve, kernel)
+        if kernel is not None:
+            return _compiled_step(kernel.step, qp_step, record)
 
         def step(k: int, x: np.ndarray) -> ControlAction:
             y = _dgemv(1.0, maps_x, x)  # a new array each step: its u_0 view can be kept
@@ -140,24 +147,28 @@ class MPCController(Controller):
 
         return step
 
-    def _qp_step_function(self, solve: BoundSolve):
+    def _qp_step_function(self, solve: BoundSolve, kernel=None):
         """(k, x) -> u_0 (4,) of step k through the QP, or the fallback input; records the plan.
         u_0 = Mu_0 x + Nu_0 z = Mu_0 x + z[:4]: Nu_0 = [I 0] (u_0 = -K x_k + v_0, ``condensing.py``;
-        the sum the BLAS product Nu_0 z + Mu_0 x gave, to the bit)."""
-        record, write_vectors, n_u = self.record, self.write_vectors, N_INPUTS
+        the sum the BLAS product Nu_0 z + Mu_0 x gave, to the bit). With the compiled ``kernel``,
+        its step has written the QP's vectors, and it writes u_0."""
+        record, n_u = self.record, N_INPUTS
         first_x, g, lower, upper = self.vectors
+        write_vectors = self.write_vectors if kernel is None else None
+        plan_input = (lambda k, z: first_x + z[:n_u]) if kernel is None else kernel.plan_input
         variables, multipliers = record.variables, record.multipliers
         warm_start, reads_warm_start = record.warm_start, self.backend.reads_warm_start
         status, iterations, qp_solved = record.log.status, record.log.iterations, record.log.qp_solved
 
         def qp_step(k: int, x: np.ndarray) -> np.ndarray:
-            write_vectors(k, x)
+            if write_vectors is not None:
+                write_vectors(k, x)
             z, outcome, iterations[k], duals = solve(warm_start(k) if reads_warm_start else None)
             status[k], qp_solved[k] = outcome, True
             if outcome not in USABLE:
                 return self._fallback(k, x, (g, lower, upper), record.plan())
             variables[k], multipliers[k], record.last_usable = z, duals, k
-            return first_x + z[:n_u]  # a new array: the step's u_0 is kept
+            return plan_input(k, z)  # a new array (or the kernel's row k): the step's u_0 is kept
 
         return qp_step
 
@@ -227,6 +238,24 @@ class MPCController(Controller):
         return int(np.count_nonzero(rows >= self.maps.thresholds))
 
 
+def _compiled_step(take_step, qp_step, record: CaseRecord):
+    """The per-step function around the compiled ``take_step`` (``kernel.py``): its input row on a
+    shortcut step, else ``qp_step`` (the kernel has written the QP's vectors)."""
+    applied, action = record.applied, record.action
+
+    def step(k: int, x: np.ndarray) -> ControlAction:
+        u = take_step(k, x)
+        if u is None:
+            u = qp_step(k, x)
+        else:
+            record.last_usable = k
+        applied[k] = u
+        action.u = u
+        return action
+
+    return step
+
+
 def _with_setup_reported(solve: BoundSolve, backend, action: ControlAction) -> BoundSolve:
     """``solve``, adding to ``action.setup_ns`` the time the backend spent setting itself up in it
     (``Backend.take_setup_ns``): the simulator leaves it out of the step's solve time, as it leaves
@@ -243,9 +272,9 @@ def _with_setup_reported(solve: BoundSolve, backend, action: ControlAction) -> B
 
 def qp_vectors_function(
     qp: CondensedQP, maps: StepMaps
-) -> tuple[WriteVectors, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """(write, (Mu_0 x (4,), g (n,), l (m,), u (m,))): write(k, x) puts step k's QP vectors at state x
-    into the four arrays, views of one case array q_k = [qp_rows' x; -L x] + qp_offsets[k]
+) -> tuple[WriteVectors, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """(write, (Mu_0 x (4,), g (n,), l (m,), u (m,)), q): write(k, x) puts step k's QP vectors at state x
+    into the four arrays, views of one case array q = q_k = [qp_rows' x; -L x] + qp_offsets[k]
     (``StepMaps``), by one BLAS product, one copy of its -L x rows and one axpy, in place (the backend
     is bound to the views once, ``Backend.bind``). The rows of -L come once, at the end of the
     product: BLAS sums the last rows of a product (beyond a multiple of 4) in another order, so a
@@ -261,7 +290,7 @@ def qp_vectors_function(
         lower_rows[...] = bound_rows  # -L x for the lower bounds too
         _daxpy(qp_offsets[k], q)
 
-    return write, (q[:n_u], q[n_u:upper_at], q[lower_at:], q[upper_at:lower_at])
+    return write, (q[:n_u], q[n_u:upper_at], q[lower_at:], q[upper_at:lower_at]), q
 
 
 def sparse_backend(problem: MPCProblem, qp: CondensedQP, settings: dict):

@@ -1,0 +1,125 @@
+"""The compiled MPC step (``controllers/mpc/kernel.py``, ``_kernel.c``) against the Python step it
+replaces: the same arithmetic, so the same bits, on every kind of step."""
+
+import numpy as np
+import pytest
+
+from quadstudy.controllers.base import StepLog
+from quadstudy.controllers.mpc import controller as mpc_controller
+from quadstudy.controllers.mpc.kernel import COMPILED, StepKernel, step_kernel
+from quadstudy.run.bench import bench_case
+from quadstudy.run.simulate import case_models, simulate
+
+pytestmark = pytest.mark.skipif(not COMPILED, reason="installed without the compiled step")
+
+#: The logged fields a step writes.
+STEP_FIELDS = ("state", "input", "solver_iterations", "cost", "qp_solved", "active_constraints", "stage_cost")
+
+CASES = {
+    # the bench's path case: shortcut and QP steps, daqp and proxsuite, both masses
+    "path daqp N5 m20": lambda make_case: bench_case("daqp", 5, 120, 20.0),
+    "path daqp N10 m2": lambda make_case: bench_case("daqp", 10, 120, 2.0),
+    "path proxsuite N8 m2": lambda make_case: bench_case("proxsuite", 8, 80, 2.0),
+    # the plain condensing's box rows (u_i = v_i), some near their bounds
+    "box rows": lambda make_case: make_case(
+        reference={"kind": "step", "axis": "x", "value": 2.0},
+        controller={"kind": "mpc", "horizon": 6, "condensing": "plain", "input_bound": 0.5},
+        duration=4.0,
+    ),
+    # every step through the QP
+    "no shortcut": lambda make_case: make_case(
+        reference={"kind": "step", "axis": "x", "value": 2.0},
+        controller={"kind": "mpc", "horizon": 5, "shortcut": False, "backend": "daqp"},
+        duration=4.0,
+    ),
+    # no constraint rows at all: every step is the unconstrained minimiser
+    "unconstrained": lambda make_case: make_case(
+        reference={"kind": "step", "axis": "x", "value": 2.0},
+        controller={"kind": "mpc", "horizon": 7, "input_bound": None, "angle_bounds": None},
+        duration=4.0,
+    ),
+}
+
+
+def python_step(monkeypatch):
+    monkeypatch.setattr(mpc_controller, "step_kernel", lambda *args: None)
+
+
+def test_the_installation_has_the_compiled_step():
+    """``pip install`` builds it where a C compiler is found (setup.py): on CI's machine it must."""
+    assert COMPILED
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_compiled_and_python_steps_agree_to_the_bit(make_case, monkeypatch, name):
+    case = CASES[name](make_case)
+    compiled = simulate(case)
+    python_step(monkeypatch)
+    python = simulate(case)
+    assert compiled.status == python.status
+    assert compiled.solver_status == python.solver_status
+    for field in STEP_FIELDS:
+        np.testing.assert_array_equal(getattr(compiled, field), getattr(python, field), err_msg=field)
+    if name.startswith("path"):  # both kinds of step were taken
+        assert 0 < compiled.qp_solved.sum() < compiled.samples
+    if name == "box rows":
+        assert compiled.active_constraints.any()
+
+
+def started(case, monkeypatch=None):
+    if monkeypatch is not None:
+        python_step(monkeypatch)
+    controller = case.controller.build()
+    _, model = case_models(case)
+    times = case.sample_time * np.arange(case.samples)
+    controller.start(model, case.reference, times, StepLog.empty(case.samples), np.zeros(12))
+    return controller
+
+
+@pytest.mark.parametrize("horizon", [3, 5, 8])  # m = 7N rows: 1, 3 and 0 beyond a multiple of 4
+def test_the_kernel_writes_the_python_qp_vectors(make_case, horizon):
+    case = make_case(controller={"kind": "mpc", "horizon": horizon, "input_bound": 0.5}, duration=2.0)
+    controller = started(case)
+    record, maps = controller.record, controller.maps
+    kernel = step_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), False)
+    rng = np.random.default_rng(horizon)
+    for k in range(3):
+        x = rng.normal(size=12)
+        assert kernel.step(k, x) is None  # shortcut off: every step writes the QP's vectors
+        written = controller.qp_array.copy()
+        controller.qp_array[:] = np.nan
+        controller.write_vectors(k, x)
+        np.testing.assert_array_equal(written, controller.qp_array)
+        np.testing.assert_array_equal(record.states[k], x)
+        z = rng.normal(size=len(controller.vectors[1]))
+        np.testing.assert_array_equal(kernel.plan_input(k, z), controller.vectors[0] + z[:4])
+
+
+def test_a_shortcut_input_is_the_unconstrained_minimisers(make_case):
+    case = make_case(controller={"kind": "mpc", "horizon": 5}, duration=2.0)
+    controller = started(case)
+    maps, record = controller.maps, controller.record
+    kernel = step_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), True)
+    x = np.zeros(12)
+    x[2] = 1e-3
+    y = maps.maps_x @ x + maps.offsets[4]
+    assert np.abs(y[4:]).max() <= 1.0
+    np.testing.assert_allclose(kernel.step(4, x), y[:4], rtol=1e-15, atol=1e-18)
+
+
+def test_bad_arguments_raise_and_name_the_array(make_case):
+    case = make_case(controller={"kind": "mpc", "horizon": 5}, duration=2.0)
+    controller = started(case)
+    maps, record = controller.maps, controller.record
+    kernel = step_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), True)
+    with pytest.raises(IndexError):
+        kernel.step(case.samples, np.zeros(12))
+    with pytest.raises(ValueError, match="contiguous float64"):
+        kernel.step(0, np.zeros(12, dtype=np.float32))
+    arguments = [case.samples, maps.maps_x.shape[0], maps.qp_rows.shape[1], len(controller.qp.bound_x)]
+    arrays = [maps.maps_x, maps.offsets, maps.thresholds, maps.first_threshold, maps.qp_rows, maps.qp_offsets]
+    outputs = [controller.qp_array, record.states, record.log.active_constraints, np.zeros((case.samples, 4))]
+    with pytest.raises(ValueError, match="offsets must be"):
+        StepKernel(*arguments, arrays[0], arrays[1][:-1], *arrays[2:], *outputs, True)
+    with pytest.raises(ValueError, match="maps_x must be"):
+        StepKernel(*arguments, np.ascontiguousarray(arrays[0]), *arrays[1:], *outputs, True)
