@@ -71,19 +71,29 @@ def test_cli_bench_rejects_bad_options(args, message):
     assert result.exit_code == 2 and message in result.output
 
 
-def test_repeated_rows_are_medians_of_the_runs(monkeypatch):
+def test_repeated_rows_are_medians_of_the_runs_and_of_their_ratios(monkeypatch):
+    """Times: the median over the runs; ratios: the median of each run's own (2 / 1 here would be the
+    ratio of the medians, which no run measured)."""
     from quadstudy.run import bench
 
+    figures = [(3.0, 1.0, 1.2), (1.0, 1.0, 1.6), (2.0, 4.0, 1.4)]  # median, floor, qp_overhead
     runs = iter(
         [
-            dict(run_one("proxsuite", 4, steps=10), median_us=value, p99_us=10 * value)
-            for value in (3.0, 1.0, 2.0)
+            dict(
+                run_one("proxsuite", 4, steps=10),
+                median_us=value,
+                p99_us=10 * value,
+                floor_median_us=floor,
+                ratio=value / floor,
+                qp_overhead=overhead,
+            )
+            for value, floor, overhead in figures
         ]
     )
     monkeypatch.setattr(bench, "run_one", lambda *args: next(runs))
     row = run_repeated("proxsuite", 4, steps=10, repeats=3)
     assert row["repeats"] == 3 and row["median_us"] == 2.0 and row["p99_us"] == 20.0
-    assert row["ratio"] == pytest.approx(2.0 / row["floor_median_us"])
+    assert row["floor_median_us"] == 1.0 and row["ratio"] == 1.0 and row["qp_overhead"] == 1.4
     assert set(TIME_KEYS) < set(ROW_KEYS)
 
 

@@ -43,8 +43,11 @@ Row keys (``ROW_KEYS``; all times in microseconds, per step):
     first_solve_us, setup_ms (controller.start: condensing and backend set-up), steps, mass, status;
     repeats: how many runs the row sums up (``--repeat``): each time figure is then the median of
         that figure over the runs (the percentiles of each run, then their median), so one run that
-        the machine disturbed does not make the row; the rest are the first run's (identical for
-        every backend but proxsuite, whose vectorised build is not bit-reproducible).
+        the machine disturbed does not make the row, and each ratio (``ratio``, ``qp_overhead``) the
+        median of the runs' own ratios, each taken of two figures timed side by side in one run (on
+        a machine whose speed drifts between runs, a ratio of medians of different runs moves with
+        the drift); the rest are the first run's (identical for every backend but proxsuite, whose
+        vectorised build is not bit-reproducible).
 The garbage collector is off while a run is timed (as ``timeit`` does), so a collection does not
 land in one step's figure, and BLAS runs on one thread, as in a study (``executors.single_threaded_blas``).
 """
@@ -88,7 +91,9 @@ ROW_KEYS = (
     "status",
     "repeats",
 )
-#: The keys ``--repeat`` takes the median of (the ratio is recomputed from the medians).
+#: The ratios of a run's own figures (``_derived``), of which ``--repeat`` takes the median too.
+RATIO_KEYS = ("ratio", "qp_overhead")
+#: The times ``--repeat`` takes the median of.
 TIME_KEYS = (
     "median_us",
     "p90_us",
@@ -316,10 +321,9 @@ def run_repeated(backend: str, horizon: int, steps: int = 100, mass: float = 20.
     """``run_one`` ``repeats`` times, summed up as one row (see ``repeats`` in the module docstring)."""
     runs = [run_one(backend, horizon, steps, mass) for _ in range(repeats)]
     row = dict(runs[0], repeats=repeats)
-    for key in TIME_KEYS:
+    for key in (*TIME_KEYS, *RATIO_KEYS):
         values = [run[key] for run in runs if run[key] is not None]
         row[key] = float(np.median(values)) if values else None
-    _derived(row)
     return row
 
 
