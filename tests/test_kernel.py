@@ -6,7 +6,7 @@ import pytest
 
 from quadstudy.controllers.base import StepLog
 from quadstudy.controllers.mpc import controller as mpc_controller
-from quadstudy.controllers.mpc.kernel import COMPILED, StepKernel, step_kernel
+from quadstudy.controllers.mpc.kernel import COMPILED, StepKernel, compiled_kernel
 from quadstudy.run.bench import bench_case
 from quadstudy.run.simulate import case_models, simulate
 
@@ -42,7 +42,7 @@ CASES = {
 
 
 def python_step(monkeypatch):
-    monkeypatch.setattr(mpc_controller, "step_kernel", lambda *args: None)
+    monkeypatch.setattr(mpc_controller, "compiled_kernel", lambda *args: None)
 
 
 def test_the_installation_has_the_compiled_step():
@@ -81,45 +81,52 @@ def test_the_kernel_writes_the_python_qp_vectors(make_case, horizon):
     case = make_case(controller={"kind": "mpc", "horizon": horizon, "input_bound": 0.5}, duration=2.0)
     controller = started(case)
     record, maps = controller.record, controller.maps
-    kernel = step_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), False)
+    step, solved = compiled_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), False)
+    log = record.log
     rng = np.random.default_rng(horizon)
     for k in range(3):
         x = rng.normal(size=12)
-        assert kernel.step(k, x) is None  # shortcut off: every step writes the QP's vectors
+        assert step(k, x) is None  # shortcut off: every step writes the QP's vectors
         written = controller.qp_array.copy()
         controller.qp_array[:] = np.nan
         controller.write_vectors(k, x)
         np.testing.assert_array_equal(written, controller.qp_array)
         np.testing.assert_array_equal(record.states[k], x)
         z = rng.normal(size=len(controller.vectors[1]))
-        np.testing.assert_array_equal(kernel.plan_input(k, z), controller.vectors[0] + z[:4])
+        np.testing.assert_array_equal(solved(k, z, "optimal", 7 + k), controller.vectors[0] + z[:4])
+        assert (log.status[k], log.iterations[k], log.qp_solved[k]) == ("optimal", 7 + k, True)
+    assert not log.qp_solved[3:].any() and (log.iterations[3:] == 0).all()
 
 
 def test_a_shortcut_input_is_the_unconstrained_minimisers(make_case):
     case = make_case(controller={"kind": "mpc", "horizon": 5}, duration=2.0)
     controller = started(case)
     maps, record = controller.maps, controller.record
-    kernel = step_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), True)
+    step, _ = compiled_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), True)
     x = np.zeros(12)
     x[2] = 1e-3
     y = maps.maps_x @ x + maps.offsets[4]
     assert np.abs(y[4:]).max() <= 1.0
-    np.testing.assert_allclose(kernel.step(4, x), y[:4], rtol=1e-15, atol=1e-18)
+    np.testing.assert_allclose(step(4, x), y[:4], rtol=1e-15, atol=1e-18)
 
 
 def test_bad_arguments_raise_and_name_the_array(make_case):
     case = make_case(controller={"kind": "mpc", "horizon": 5}, duration=2.0)
     controller = started(case)
     maps, record = controller.maps, controller.record
-    kernel = step_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), True)
+    step, _ = compiled_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), True)
     with pytest.raises(IndexError):
-        kernel.step(case.samples, np.zeros(12))
+        step(case.samples, np.zeros(12))
     with pytest.raises(ValueError, match="contiguous float64"):
-        kernel.step(0, np.zeros(12, dtype=np.float32))
+        step(0, np.zeros(12, dtype=np.float32))
     arguments = [case.samples, maps.maps_x.shape[0], maps.qp_rows.shape[1], len(controller.qp.bound_x)]
     arrays = [maps.maps_x, maps.offsets, maps.thresholds, maps.first_threshold, maps.qp_rows, maps.qp_offsets]
-    outputs = [controller.qp_array, record.states, record.log.active_constraints, np.zeros((case.samples, 4))]
+    log = record.log
+    outputs = [controller.qp_array, record.states, log.active_constraints, np.zeros((case.samples, 4))]
+    outputs += [log.status, log.iterations, log.qp_solved]
     with pytest.raises(ValueError, match="offsets must be"):
         StepKernel(*arguments, arrays[0], arrays[1][:-1], *arrays[2:], *outputs, True)
     with pytest.raises(ValueError, match="maps_x must be"):
         StepKernel(*arguments, np.ascontiguousarray(arrays[0]), *arrays[1:], *outputs, True)
+    with pytest.raises(ValueError, match="qp_solved must be"):
+        StepKernel(*arguments, *arrays, *outputs[:-1], log.qp_solved.astype(int), True)

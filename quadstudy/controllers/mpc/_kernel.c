@@ -3,16 +3,18 @@
  * through the function pointers scipy.linalg.cython_blas exports), so the same bits, without the
  * Python calls between them.
  *
- * StepKernel(maps_x, offsets, thresholds, first_threshold, qp_rows, qp_offsets, q, n_lower,
- *            states, active, inputs, shortcut)
+ * StepKernel(samples, width, qp_width, n_lower, maps_x, offsets, thresholds, first_threshold,
+ *            qp_rows, qp_offsets, q, states, active, inputs, statuses, iterations, qp_solved, shortcut)
  *   maps_x (4 + m', 12) Fortran order; offsets (K, 4 + m'); thresholds (m',); qp_rows (12, L)
  *   Fortran order; qp_offsets (K, L + n_lower); q (L + n_lower,) the case's QP vectors (the backend
- *   reads them in place); states (K, 12), active (K,) int64, inputs (K, 4): the case's record.
+ *   reads them in place); states (K, 12), active (K,) int64, inputs (K, 4): the case's record;
+ *   statuses (K,) (a sequence), iterations (K,) int64, qp_solved (K,) bool: the case's log.
  * step(k, x): states[k] = x; y = maps_x x + offsets[k]; when max |y[4:]| <= 1 (and the shortcut is
  *   on), inputs[k] = y[:4] (and active[k] = the rows at or above their threshold, when any may be)
  *   and returns the row inputs[k]; otherwise writes q = [qp_rows' x; -L x] + qp_offsets[k] and
  *   returns None (a QP step).
- * plan_input(k, z): inputs[k] = q[:4] + z[:4] (u_0 = Mu_0 x + Nu_0 z, Nu_0 = [I 0]); the row.
+ * solved(k, z, status, iterations): a QP step's usable answer: statuses[k] = status, iterations[k],
+ *   qp_solved[k] = True, inputs[k] = q[:4] + z[:4] (u_0 = Mu_0 x + Nu_0 z, Nu_0 = [I 0]); the row.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -28,14 +30,15 @@ static dgemv_t blas_dgemv;
 static daxpy_t blas_daxpy;
 static idamax_t blas_idamax;
 
-enum { N_U = 4, N_X = 12, N_BUFFERS = 9 };
-enum { MAPS_X, OFFSETS, THRESHOLDS, QP_ROWS, QP_OFFSETS, Q, STATES, ACTIVE, INPUTS };
+enum { N_U = 4, N_X = 12, N_BUFFERS = 11 };
+enum { MAPS_X, OFFSETS, THRESHOLDS, QP_ROWS, QP_OFFSETS, Q, STATES, ACTIVE, INPUTS, ITERATIONS, QP_SOLVED };
 
 typedef struct {
     PyObject_HEAD
     Py_buffer buffers[N_BUFFERS];
     int acquired;           /* buffers held */
     PyObject *rows;         /* list of the K rows of inputs, as arrays */
+    PyObject *statuses;     /* the log's (K,) statuses */
     double first_threshold;
     int shortcut;
     int samples, width, n_rows, qp_width, n_lower, q_width;
@@ -45,12 +48,13 @@ typedef struct {
 static void kernel_dealloc(StepKernel *self) {
     for (int i = 0; i < self->acquired; i++) PyBuffer_Release(&self->buffers[i]);
     Py_XDECREF(self->rows);
+    Py_XDECREF(self->statuses);
     PyMem_Free(self->y);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
-/* The buffer of a float64 (int64 for ``active``) array of ``size`` items, C or Fortran contiguous
- * as ``order`` says ('C', 'F'), writable when ``writable``. */
+/* The buffer of a float64 ('d'), int64 ('l') or bool ('?') array of ``size`` items, C or Fortran
+ * contiguous as ``order`` says ('C', 'F'), writable when ``writable``. */
 static int take_buffer(StepKernel *self, PyObject *array, int index, const char *name, Py_ssize_t size,
                        char order, int writable, char type) {
     Py_buffer *view = &self->buffers[index];
@@ -59,11 +63,12 @@ static int take_buffer(StepKernel *self, PyObject *array, int index, const char 
     self->acquired = index + 1;
     const char *format = view->format ? view->format : "B";
     if (format[0] == '<' || format[0] == '=' || format[0] == '@') format++;
-    int type_ok = type == 'd' ? strcmp(format, "d") == 0
-                              : (view->itemsize == 8 && (strcmp(format, "l") == 0 || strcmp(format, "q") == 0));
-    if (!type_ok || view->len != size * 8 || !PyBuffer_IsContiguous(view, order)) {
+    int type_ok = type == 'l' ? view->itemsize == 8 && (strcmp(format, "l") == 0 || strcmp(format, "q") == 0)
+                              : format[0] == type && format[1] == 0;
+    Py_ssize_t itemsize = type == '?' ? 1 : 8;
+    if (!type_ok || view->itemsize != itemsize || view->len != size * itemsize || !PyBuffer_IsContiguous(view, order)) {
         PyErr_Format(PyExc_ValueError, "StepKernel: %s must be %zd %s items, %c-contiguous", name, size,
-                     type == 'd' ? "float64" : "int64", order);
+                     type == 'd' ? "float64" : type == 'l' ? "int64" : "bool", order);
         return -1;
     }
     return 0;
@@ -71,14 +76,15 @@ static int take_buffer(StepKernel *self, PyObject *array, int index, const char 
 
 static int kernel_init(StepKernel *self, PyObject *args, PyObject *Py_UNUSED(kwargs)) {
     PyObject *maps_x, *offsets, *thresholds, *qp_rows, *qp_offsets, *q, *states, *active, *inputs;
+    PyObject *statuses, *iterations, *qp_solved;
     int samples, width, qp_width, n_lower;
     if (self->acquired) {
         PyErr_SetString(PyExc_TypeError, "StepKernel is initialised once");
         return -1;
     }
-    if (!PyArg_ParseTuple(args, "iiiiOOOdOOOOOOp", &samples, &width, &qp_width, &n_lower, &maps_x, &offsets,
-                          &thresholds, &self->first_threshold, &qp_rows, &qp_offsets, &q, &states, &active,
-                          &inputs, &self->shortcut))
+    if (!PyArg_ParseTuple(args, "iiiiOOOdOOOOOOOOOp", &samples, &width, &qp_width, &n_lower, &maps_x,
+                          &offsets, &thresholds, &self->first_threshold, &qp_rows, &qp_offsets, &q, &states,
+                          &active, &inputs, &statuses, &iterations, &qp_solved, &self->shortcut))
         return -1;
     if (samples < 0 || width < N_U || qp_width < N_U || n_lower < 0) {
         PyErr_SetString(PyExc_ValueError, "StepKernel: bad sizes");
@@ -95,8 +101,16 @@ static int kernel_init(StepKernel *self, PyObject *args, PyObject *Py_UNUSED(kwa
         take_buffer(self, q, Q, "q", self->q_width, 'C', 1, 'd') < 0 ||
         take_buffer(self, states, STATES, "states", k * N_X, 'C', 1, 'd') < 0 ||
         take_buffer(self, active, ACTIVE, "active", k, 'C', 1, 'l') < 0 ||
-        take_buffer(self, inputs, INPUTS, "inputs", k * N_U, 'C', 1, 'd') < 0)
+        take_buffer(self, inputs, INPUTS, "inputs", k * N_U, 'C', 1, 'd') < 0 ||
+        take_buffer(self, iterations, ITERATIONS, "iterations", k, 'C', 1, 'l') < 0 ||
+        take_buffer(self, qp_solved, QP_SOLVED, "qp_solved", k, 'C', 1, '?') < 0)
         return -1;
+    if (PySequence_Size(statuses) != k) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "StepKernel: statuses must have K items");
+        return -1;
+    }
+    Py_INCREF(statuses);
+    self->statuses = statuses;
     if (n_lower > qp_width - N_U) {
         PyErr_SetString(PyExc_ValueError, "StepKernel: more lower bounds than upper ones");
         return -1;
@@ -173,14 +187,19 @@ static PyObject *kernel_step(StepKernel *self, PyObject *const *args, Py_ssize_t
     Py_RETURN_NONE;
 }
 
-static PyObject *kernel_plan_input(StepKernel *self, PyObject *const *args, Py_ssize_t nargs) {
+static PyObject *kernel_solved(StepKernel *self, PyObject *const *args, Py_ssize_t nargs) {
     Py_ssize_t k;
     double z[N_U];
-    if (nargs != 2) {
-        PyErr_SetString(PyExc_TypeError, "plan_input(k, z)");
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "solved(k, z, status, iterations)");
         return NULL;
     }
     if (step_index(self, args[0], &k) < 0 || read_vector(args[1], N_U, z) < 0) return NULL;
+    long iterations = PyLong_AsLong(args[3]);
+    if (iterations == -1 && PyErr_Occurred()) return NULL;
+    if (PySequence_SetItem(self->statuses, k, args[2]) < 0) return NULL;
+    ((long *)self->buffers[ITERATIONS].buf)[k] = iterations;
+    ((char *)self->buffers[QP_SOLVED].buf)[k] = 1;
     double *u = (double *)self->buffers[INPUTS].buf + k * N_U, *q = self->buffers[Q].buf;
     for (int i = 0; i < N_U; i++) u[i] = q[i] + z[i];
     return row_of(self, k);
@@ -189,8 +208,8 @@ static PyObject *kernel_plan_input(StepKernel *self, PyObject *const *args, Py_s
 static PyMethodDef kernel_methods[] = {
     {"step", (PyCFunction)(void (*)(void))kernel_step, METH_FASTCALL,
      "step(k, x): the input row of a shortcut step, or None after writing the QP's vectors."},
-    {"plan_input", (PyCFunction)(void (*)(void))kernel_plan_input, METH_FASTCALL,
-     "plan_input(k, z): the row inputs[k] = Mu_0 x + z[:4] of a QP step."},
+    {"solved", (PyCFunction)(void (*)(void))kernel_solved, METH_FASTCALL,
+     "solved(k, z, status, iterations): logs a QP step's usable answer; its input row Mu_0 x + z[:4]."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,18 +1,16 @@
 """The condensed-QP MPC of SPEC section 2 (paper sections 4.1-4.2), calling a QP backend by name.
 
-Per step it only evaluates vectors (``steps.py``): the unconstrained minimiser's u_0 and constraint
-rows, and when a row leaves its bounds, the QP's linear term and bounds, written in place into the
-case's arrays that the backend was bound to at ``start`` (``Backend.bind``); the backend keeps its
-workspace, warm-started with the last usable plan shifted (``plan.py``); without a usable solution,
-the fallback input (``fallback.py``). V* and the active rows of every step are evaluated
-once the case is over (``finish``): a step needs neither to find its input.
+Per step it only evaluates vectors (``steps.py``), through the case's kernel (``kernel.py``, compiled
+where it can be): the unconstrained minimiser's u_0 and constraint rows, and when a row leaves its
+bounds, the QP's linear term and bounds, written in place into the case's arrays that the backend was
+bound to at ``start`` (``Backend.bind``); the backend keeps its workspace, warm-started with the last
+usable plan shifted (``plan.py``); without a usable solution, the fallback input (``fallback.py``).
+V* and the active rows of every step are evaluated once the case is over (``finish``): a step needs
+neither to find its input.
 
-The per-step path calls BLAS (scipy.linalg.blas) directly: numpy's dispatch costs as much as the
-small products themselves. Each product is ``dgemv`` of a Fortran-ordered map (the shortcut test's)
-or of a transposed one (the QP's vectors: the sums of b7f2f9c), then ``daxpy`` of the step's
-offsets; arguments are passed by position (a keyword costs f2py about 0.3 us, as much as a small
-product). u_0 of a QP step is Mu_0 x + z[:4] (Nu_0 = [I 0]).
-"""
+The QP's vectors are ``dgemv`` of a transposed map (the sums of b7f2f9c, to the bit), then ``daxpy``
+of the step's offsets, called by position (a keyword costs f2py about 0.3 us, as much as a small
+product). u_0 of a QP step is Mu_0 x + z[:4] (Nu_0 = [I 0])"""
 
 from __future__ import annotations
 
@@ -21,14 +19,13 @@ from collections.abc import Callable
 import numpy as np
 from scipy.linalg.blas import daxpy as _daxpy
 from scipy.linalg.blas import dgemv as _dgemv
-from scipy.linalg.blas import idamax as _idamax
 
 from quadstudy.backends import make_backend
 from quadstudy.backends.base import USABLE, BoundSolve, Solution, WarmStart
 from quadstudy.controllers.base import ControlAction, Controller
 from quadstudy.controllers.mpc.condensing import CondensedQP, condense_problem
 from quadstudy.controllers.mpc.fallback import fallback_input
-from quadstudy.controllers.mpc.kernel import step_kernel
+from quadstudy.controllers.mpc.kernel import compiled_kernel, python_kernel
 from quadstudy.controllers.mpc.plan import Plan
 from quadstudy.controllers.mpc.problem import MPCProblem
 from quadstudy.controllers.mpc.soft import SoftQP
@@ -115,62 +112,50 @@ class MPCController(Controller):
         return backend, solve
 
     def _step_function(self, solve: BoundSolve | None):
-        """The per-step function: the shortcut when the unconstrained minimiser is feasible (or there
-        are no constraints), else the QP step; compiled (``kernel.py``) where it can be."""
-        maps, record, n_u = self.maps, self.record, N_INPUTS
-        maps_x, offsets, n_rows = maps.maps_x, maps.offsets, maps.n_rows
-        states, applied, action, log = record.states, record.applied, record.action, record.log
-        first_threshold, thresholds = maps.first_threshold, maps.thresholds
+        """The per-step function: the kernel's step (``kernel.py``: compiled where it can be) takes
+        the unconstrained minimiser when it is feasible (or there are no constraints), else writes the
+        QP's vectors for ``solve``; a usable answer is logged, its u_0 = Mu_0 x + z[:4] taken
+        (Nu_0 = [I 0]: u_0 = -K x_k + v_0, ``condensing.py``), and its plan recorded; otherwise the
+        fallback input."""
+        record = self.record
+        applied, action = record.applied, record.action
+        variables, multipliers = record.variables, record.multipliers
         shortcut = self.spec.shortcut or solve is None
-        kernel = None
-        if self.spec.formulation != "sparse":  # (the sparse QP's vectors include its own)
-            kernel = step_kernel(maps, record, self.qp_array, len(self.qp.bound_x), shortcut)
-        qp_step = None if solve is None else self._qp_step_function(solve, kernel)
-        if kernel is not None:
-            return _compiled_step(kernel.step, qp_step, record)
+        take_step, solved = self._kernel(shortcut)
+        warm_start = record.warm_start
+        reads_warm_start = self.backend is not None and self.backend.reads_warm_start
 
         def step(k: int, x: np.ndarray) -> ControlAction:
-            y = _dgemv(1.0, maps_x, x)  # a new array each step: its u_0 view can be kept
-            _daxpy(offsets[k], y)
-            states[k] = x
-            worst = abs(y[n_u + _idamax(y, n_rows, n_u)]) if n_rows else 0.0  # max |row| (n, offx)
-            if worst <= 1.0 and shortcut:  # the unconstrained minimiser is feasible: the optimum
-                u = y[:n_u]
-                if worst >= first_threshold:
-                    log.active_constraints[k] = int(np.count_nonzero(np.abs(y[n_u:]) >= thresholds))
-                record.last_usable = k
+            u = take_step(k, x)
+            if u is None:  # a QP step: its vectors are written
+                z, outcome, iterations, duals = solve(warm_start(k) if reads_warm_start else None)
+                if outcome in USABLE:
+                    variables[k], multipliers[k], record.last_usable = z, duals, k
+                    u = solved(k, z, outcome, iterations)  # a new array: the step's u_0 is kept
+                else:
+                    u = self._unusable(k, x, outcome, iterations)
             else:
-                u = qp_step(k, x)
+                record.last_usable = k
             applied[k] = u
             action.u = u
             return action
 
         return step
 
-    def _qp_step_function(self, solve: BoundSolve, kernel=None):
-        """(k, x) -> u_0 (4,) of step k through the QP, or the fallback input; records the plan.
-        u_0 = Mu_0 x + Nu_0 z = Mu_0 x + z[:4]: Nu_0 = [I 0] (u_0 = -K x_k + v_0, ``condensing.py``;
-        the sum the BLAS product Nu_0 z + Mu_0 x gave, to the bit). With the compiled ``kernel``,
-        its step has written the QP's vectors, and it writes u_0."""
-        record, n_u = self.record, N_INPUTS
-        first_x, g, lower, upper = self.vectors
-        write_vectors = self.write_vectors if kernel is None else None
-        plan_input = (lambda k, z: first_x + z[:n_u]) if kernel is None else kernel.plan_input
-        variables, multipliers = record.variables, record.multipliers
-        warm_start, reads_warm_start = record.warm_start, self.backend.reads_warm_start
-        status, iterations, qp_solved = record.log.status, record.log.iterations, record.log.qp_solved
+    def _kernel(self, shortcut: bool):
+        """(step, solved) of the case (``kernel.py``): compiled, or in Python for the sparse formulation
+        (its vectors include its own) or without the compiled module."""
+        if self.spec.formulation != "sparse":
+            kernel = compiled_kernel(self.maps, self.record, self.qp_array, len(self.qp.bound_x), shortcut)
+            if kernel is not None:
+                return kernel
+        return python_kernel(self.maps, self.record, self.write_vectors, self.vectors[0], shortcut)
 
-        def qp_step(k: int, x: np.ndarray) -> np.ndarray:
-            if write_vectors is not None:
-                write_vectors(k, x)
-            z, outcome, iterations[k], duals = solve(warm_start(k) if reads_warm_start else None)
-            status[k], qp_solved[k] = outcome, True
-            if outcome not in USABLE:
-                return self._fallback(k, x, (g, lower, upper), record.plan())
-            variables[k], multipliers[k], record.last_usable = z, duals, k
-            return plan_input(k, z)  # a new array (or the kernel's row k): the step's u_0 is kept
-
-        return qp_step
+    def _unusable(self, k: int, x: np.ndarray, outcome: str, iterations: int) -> np.ndarray:
+        """The input of QP step k, whose answer is not usable (``outcome``), logged: the fallback."""
+        log = self.record.log
+        log.status[k], log.iterations[k], log.qp_solved[k] = outcome, iterations, True
+        return self._fallback(k, x, self.vectors[1:], self.record.plan())
 
     def qp_vectors(self, k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(g, l, u) of step k's QP at state x, as the step computes them (``qp_vectors_function``):
@@ -236,24 +221,6 @@ class MPCController(Controller):
         if qp.box_bound is not None:
             rows = np.concatenate([rows, np.abs(z) / qp.box_bound])
         return int(np.count_nonzero(rows >= self.maps.thresholds))
-
-
-def _compiled_step(take_step, qp_step, record: CaseRecord):
-    """The per-step function around the compiled ``take_step`` (``kernel.py``): its input row on a
-    shortcut step, else ``qp_step`` (the kernel has written the QP's vectors)."""
-    applied, action = record.applied, record.action
-
-    def step(k: int, x: np.ndarray) -> ControlAction:
-        u = take_step(k, x)
-        if u is None:
-            u = qp_step(k, x)
-        else:
-            record.last_usable = k
-        applied[k] = u
-        action.u = u
-        return action
-
-    return step
 
 
 def _with_setup_reported(solve: BoundSolve, backend, action: ControlAction) -> BoundSolve:
