@@ -2,6 +2,7 @@
 (``quadstudy/controllers/mpc/kernel.py``). Optional: without a C compiler the package installs without
 it and the step runs the same arithmetic in Python."""
 
+import numpy
 from setuptools import Extension, setup
 
 setup(
@@ -9,6 +10,7 @@ setup(
         Extension(
             "quadstudy.controllers.mpc._kernel",
             ["quadstudy/controllers/mpc/_kernel.c"],
+            include_dirs=[numpy.get_include()],
             extra_compile_args=["-O2"],
             optional=True,
         )

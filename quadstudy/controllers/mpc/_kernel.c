@@ -8,7 +8,7 @@
  *   maps_x (4 + m', 12) Fortran order; offsets (K, 4 + m'); thresholds (m',); qp_rows (12, L)
  *   Fortran order; qp_offsets (K, L + n_lower); q (L + n_lower,) the case's QP vectors (the backend
  *   reads them in place); states (K, 12), active (K,) int64, inputs (K, 4): the case's record;
- *   statuses (K,) (a sequence), iterations (K,) int64, qp_solved (K,) bool: the case's log.
+ *   statuses (K,) object, iterations (K,) int64, qp_solved (K,) bool: the case's log.
  * step(k, x): states[k] = x; y = maps_x x + offsets[k]; when max |y[4:]| <= 1 (and the shortcut is
  *   on), inputs[k] = y[:4] (and active[k] = the rows at or above their threshold, when any may be)
  *   and returns the row inputs[k]; otherwise writes q = [qp_rows' x; -L x] + qp_offsets[k] and
@@ -18,6 +18,8 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
 #include <math.h>
 #include <string.h>
 
@@ -105,8 +107,9 @@ static int kernel_init(StepKernel *self, PyObject *args, PyObject *Py_UNUSED(kwa
         take_buffer(self, iterations, ITERATIONS, "iterations", k, 'C', 1, 'l') < 0 ||
         take_buffer(self, qp_solved, QP_SOLVED, "qp_solved", k, 'C', 1, '?') < 0)
         return -1;
-    if (PySequence_Size(statuses) != k) {
-        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "StepKernel: statuses must have K items");
+    if (!PyArray_Check(statuses) || PyArray_TYPE((PyArrayObject *)statuses) != NPY_OBJECT ||
+        !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)statuses) || PyArray_SIZE((PyArrayObject *)statuses) != k) {
+        PyErr_SetString(PyExc_ValueError, "StepKernel: statuses must be a contiguous object array of K items");
         return -1;
     }
     Py_INCREF(statuses);
@@ -137,17 +140,16 @@ static int step_index(StepKernel *self, PyObject *index, Py_ssize_t *k) {
     return 0;
 }
 
-/* The (n,) float64 contiguous data of ``array`` into ``out``. */
+/* The first n entries of ``array``, a contiguous float64 numpy array of at least n, into ``out``
+ * (numpy's own accessors: its buffer export costs several times the copy). */
 static int read_vector(PyObject *array, Py_ssize_t n, double *out) {
-    Py_buffer view;
-    if (PyObject_GetBuffer(array, &view, PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0) return -1;
-    const char *format = view.format ? view.format : "B";
-    if (format[0] == '<' || format[0] == '=' || format[0] == '@') format++;
-    int ok = strcmp(format, "d") == 0 && view.len >= n * 8;
-    if (ok) memcpy(out, view.buf, n * 8);
-    PyBuffer_Release(&view);
-    if (!ok) PyErr_SetString(PyExc_ValueError, "StepKernel: expected a contiguous float64 vector");
-    return ok ? 0 : -1;
+    if (!PyArray_Check(array) || PyArray_TYPE((PyArrayObject *)array) != NPY_DOUBLE ||
+        !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)array) || PyArray_SIZE((PyArrayObject *)array) < n) {
+        PyErr_SetString(PyExc_ValueError, "StepKernel: expected a contiguous float64 vector");
+        return -1;
+    }
+    memcpy(out, PyArray_DATA((PyArrayObject *)array), n * sizeof(double));
+    return 0;
 }
 
 static PyObject *kernel_step(StepKernel *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -197,7 +199,9 @@ static PyObject *kernel_solved(StepKernel *self, PyObject *const *args, Py_ssize
     if (step_index(self, args[0], &k) < 0 || read_vector(args[1], N_U, z) < 0) return NULL;
     long iterations = PyLong_AsLong(args[3]);
     if (iterations == -1 && PyErr_Occurred()) return NULL;
-    if (PySequence_SetItem(self->statuses, k, args[2]) < 0) return NULL;
+    PyObject **status = (PyObject **)PyArray_DATA((PyArrayObject *)self->statuses) + k;
+    Py_INCREF(args[2]);
+    Py_XSETREF(*status, args[2]);
     ((long *)self->buffers[ITERATIONS].buf)[k] = iterations;
     ((char *)self->buffers[QP_SOLVED].buf)[k] = 1;
     double *u = (double *)self->buffers[INPUTS].buf + k * N_U, *q = self->buffers[Q].buf;
@@ -239,6 +243,7 @@ static struct PyModuleDef kernel_module = {
     .m_doc = "The condensed MPC's per-step arithmetic in C."};
 
 PyMODINIT_FUNC PyInit__kernel(void) {
+    import_array();
     PyObject *blas = PyImport_ImportModule("scipy.linalg.cython_blas");
     if (blas == NULL) return NULL;
     PyObject *capi = PyObject_GetAttrString(blas, "__pyx_capi__");
