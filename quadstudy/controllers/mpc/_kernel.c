@@ -21,6 +21,7 @@
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 typedef void (*dgemv_t)(char *, int *, int *, double *, double *, int *, double *, int *, double *,
@@ -174,9 +175,9 @@ static PyObject *kernel_step(StepKernel *self, PyObject *const *args, Py_ssize_t
         memcpy(u, y, sizeof(double) * N_U);
         if (worst >= self->first_threshold) {
             const double *thresholds = self->buffers[THRESHOLDS].buf;
-            long count = 0;
+            int64_t count = 0;
             for (int i = 0; i < self->n_rows; i++) count += fabs(y[N_U + i]) >= thresholds[i];
-            ((long *)self->buffers[ACTIVE].buf)[k] = count;
+            ((int64_t *)self->buffers[ACTIVE].buf)[k] = count;
         }
         return row_of(self, k);
     }
@@ -197,12 +198,12 @@ static PyObject *kernel_solved(StepKernel *self, PyObject *const *args, Py_ssize
         return NULL;
     }
     if (step_index(self, args[0], &k) < 0 || read_vector(args[1], N_U, z) < 0) return NULL;
-    long iterations = PyLong_AsLong(args[3]);
+    long long iterations = PyLong_AsLongLong(args[3]);
     if (iterations == -1 && PyErr_Occurred()) return NULL;
     PyObject **status = (PyObject **)PyArray_DATA((PyArrayObject *)self->statuses) + k;
     Py_INCREF(args[2]);
     Py_XSETREF(*status, args[2]);
-    ((long *)self->buffers[ITERATIONS].buf)[k] = iterations;
+    ((int64_t *)self->buffers[ITERATIONS].buf)[k] = (int64_t)iterations;
     ((char *)self->buffers[QP_SOLVED].buf)[k] = 1;
     double *u = (double *)self->buffers[INPUTS].buf + k * N_U, *q = self->buffers[Q].buf;
     for (int i = 0; i < N_U; i++) u[i] = q[i] + z[i];
