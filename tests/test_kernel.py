@@ -1,16 +1,22 @@
 """The compiled MPC step (``controllers/mpc/kernel.py``, ``_kernel.c``) against the Python step it
 replaces: the same arithmetic, so the same bits, on every kind of step."""
 
+import os
+import shutil
+import sysconfig
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from quadstudy.controllers.base import StepLog
 from quadstudy.controllers.mpc import controller as mpc_controller
-from quadstudy.controllers.mpc.kernel import COMPILED, StepKernel, compiled_kernel
+from quadstudy.controllers.mpc.kernel import COMPILED, StepKernel, compiled_kernel, python_kernel
 from quadstudy.run.bench import bench_case
 from quadstudy.run.simulate import case_models, simulate
+from quadstudy.vehicle.model import N_INPUTS as N_U
 
-pytestmark = pytest.mark.skipif(not COMPILED, reason="installed without the compiled step")
+needs_compiled = pytest.mark.skipif(not COMPILED, reason="installed without the compiled step")
 
 #: The logged fields a step writes.
 STEP_FIELDS = ("state", "input", "solver_iterations", "cost", "qp_solved", "active_constraints", "stage_cost")
@@ -45,11 +51,23 @@ def python_step(monkeypatch):
     monkeypatch.setattr(mpc_controller, "compiled_kernel", lambda *args: None)
 
 
+def c_compiler() -> str | None:
+    """The C compiler setuptools would call (CC, else Python's own), if it is on the PATH."""
+    command = os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc"
+    return shutil.which(command.split()[0])
+
+
+@pytest.mark.skipif(c_compiler() is None, reason="no C compiler: the package has the Python step only")
 def test_the_installation_has_the_compiled_step():
-    """``pip install`` builds it where a C compiler is found (setup.py): on CI's machine it must."""
-    assert COMPILED
+    """``pip install`` builds it where a C compiler is found (setup.py): on CI's machine it must. (Not
+    under ``needs_compiled``: the build is optional, so a failed build would otherwise skip every test
+    of the compiled step.)"""
+    assert COMPILED, (
+        "a C compiler is found but the step is not compiled: pip install -e ., or setup.py build_ext"
+    )
 
 
+@needs_compiled
 @pytest.mark.parametrize("name", list(CASES))
 def test_compiled_and_python_steps_agree_to_the_bit(make_case, monkeypatch, name):
     case = CASES[name](make_case)
@@ -76,6 +94,7 @@ def started(case, monkeypatch=None):
     return controller
 
 
+@needs_compiled
 @pytest.mark.parametrize("horizon", [3, 5, 8])  # m = 7N rows: 1, 3 and 0 beyond a multiple of 4
 def test_the_kernel_writes_the_python_qp_vectors(make_case, horizon):
     case = make_case(controller={"kind": "mpc", "horizon": horizon, "input_bound": 0.5}, duration=2.0)
@@ -98,6 +117,7 @@ def test_the_kernel_writes_the_python_qp_vectors(make_case, horizon):
     assert not log.qp_solved[3:].any() and (log.iterations[3:] == 0).all()
 
 
+@needs_compiled
 def test_a_shortcut_input_is_the_unconstrained_minimisers(make_case):
     case = make_case(controller={"kind": "mpc", "horizon": 5}, duration=2.0)
     controller = started(case)
@@ -110,6 +130,7 @@ def test_a_shortcut_input_is_the_unconstrained_minimisers(make_case):
     np.testing.assert_allclose(step(4, x), y[:4], rtol=1e-15, atol=1e-18)
 
 
+@needs_compiled
 def test_bad_arguments_raise_and_name_the_array(make_case):
     case = make_case(controller={"kind": "mpc", "horizon": 5}, duration=2.0)
     controller = started(case)
@@ -130,3 +151,63 @@ def test_bad_arguments_raise_and_name_the_array(make_case):
         StepKernel(*arguments, np.ascontiguousarray(arrays[0]), *arrays[1:], *outputs, True)
     with pytest.raises(ValueError, match="qp_solved must be"):
         StepKernel(*arguments, *arrays, *outputs[:-1], log.qp_solved.astype(int), True)
+
+
+@needs_compiled
+@pytest.mark.parametrize("shortcut", [True, False])
+def test_shortcut_test_and_active_rows_at_their_bounds(shortcut):
+    """Rows exactly at, and one bit beyond, their bound and their activity threshold, NaN and inf:
+    the compiled step takes the shortcut and counts the active rows where the Python step does, and
+    writes no count below the first threshold (maps_x = 0: the rows y are the offsets exactly)."""
+    t, t2, one_up = 1.0 - 1e-7, 1.0 - 1e-6, np.nextafter(1.0, 2.0)
+    rows = [
+        [0.0, 0.0, 0.0, 0.0],  # below every threshold: no count written
+        [t, 0.0, 0.0, 0.0],  # at its threshold: active
+        [-1.0, 0.0, 0.0, 0.0],  # at its bound: feasible, active
+        [0.0, one_up, 0.0, 0.0],  # a bit beyond: the QP
+        [np.nan] * 4,  # NaN (a NaN state makes every row NaN): the QP
+        [1.0, -1.0, t, np.nextafter(t2, 0.0)],  # three active, the last just below its threshold
+        [0.0, 0.0, 0.0, -np.inf],  # the QP
+        [0.0, 0.0, 0.0, np.nextafter(t2, 0.0)],  # just below the first threshold: no count written
+        [0.0, 0.0, 0.0, -t2],  # at the first threshold: active
+        [t2, 0.0, 0.0, 0.0],  # at the first threshold, below its own: a count of 0 written
+    ]
+    samples, width = len(rows), N_U + 4
+    offsets = np.hstack([np.arange(samples * N_U, dtype=float).reshape(samples, N_U) / 7, rows])
+    thresholds = np.array([t, t, t, t2])
+    maps = SimpleNamespace(
+        maps_x=np.zeros((width, 12), order="F"),
+        offsets=offsets,
+        thresholds=thresholds,
+        first_threshold=float(thresholds.min()),
+        n_rows=4,
+        qp_rows=np.zeros((12, N_U + 2), order="F"),
+        qp_offsets=np.zeros((samples, N_U + 2)),
+    )
+
+    def record():
+        log = SimpleNamespace(
+            status=np.full(samples, "unconstrained", dtype=object),
+            iterations=np.zeros(samples, dtype=np.int64),
+            qp_solved=np.zeros(samples, dtype=bool),
+            active_constraints=np.full(samples, -1, dtype=np.int64),  # -1: not written
+        )
+        return SimpleNamespace(states=np.zeros((samples, 12)), log=log)
+
+    compiled_record, python_record = record(), record()
+    step, _ = compiled_kernel(maps, compiled_record, np.zeros(N_U + 2), 0, shortcut)
+    python_step, _ = python_kernel(maps, python_record, lambda k, x: None, np.zeros(N_U), shortcut)
+    x = np.random.default_rng(0).normal(size=12)
+    inputs = [step(k, x) for k in range(samples)]
+    python_inputs = [python_step(k, x) for k in range(samples)]
+    for k in range(samples):
+        assert (inputs[k] is None) == (python_inputs[k] is None), k
+        if inputs[k] is not None:
+            np.testing.assert_array_equal(inputs[k], python_inputs[k])
+    active = compiled_record.log.active_constraints
+    np.testing.assert_array_equal(active, python_record.log.active_constraints)
+    if shortcut:
+        assert [k for k in range(samples) if inputs[k] is None] == [3, 4, 6]
+        np.testing.assert_array_equal(active, [-1, 1, 1, -1, -1, 3, -1, -1, 1, 0])
+    else:
+        assert all(u is None for u in inputs) and (active == -1).all()
