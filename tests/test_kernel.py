@@ -3,7 +3,10 @@ replaces: the same arithmetic, so the same bits, on every kind of step."""
 
 import os
 import shutil
+import subprocess
+import sys
 import sysconfig
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -151,6 +154,57 @@ def test_bad_arguments_raise_and_name_the_array(make_case):
         StepKernel(*arguments, np.ascontiguousarray(arrays[0]), *arrays[1:], *outputs, True)
     with pytest.raises(ValueError, match="qp_solved must be"):
         StepKernel(*arguments, *arrays, *outputs[:-1], log.qp_solved.astype(int), True)
+    read_only = log.status.copy()
+    read_only.setflags(write=False)
+    with pytest.raises(ValueError, match="statuses must be"):
+        StepKernel(*arguments, *arrays, *outputs[:4], read_only, *outputs[5:], True)
+
+
+#: A kernel whose __init__ failed half-way (sizes set; buffers, rows or scratch missing): stepping it
+#: must raise, not dereference what it lacks (run in a subprocess, so that a crash fails the test).
+HALF_INITIALISED = """
+import numpy as np
+from quadstudy.controllers.mpc.kernel import StepKernel
+samples, width, qp_width, n_lower = 3, 5, 6, 1
+good = [np.zeros((width, 12), order="F"), np.zeros((samples, width)), np.zeros(1), 0.5,
+        np.zeros((12, qp_width), order="F"), np.zeros((samples, qp_width + n_lower)), np.zeros(qp_width + n_lower),
+        np.zeros((samples, 12)), np.zeros(samples, dtype=np.int64), np.zeros((samples, 4)),
+        np.full(samples, "x", dtype=object), np.zeros(samples, dtype=np.int64), np.zeros(samples, dtype=bool)]
+for broken, value in ((1, np.zeros(2)), (10, list(good[10]))):  # offsets (the 2nd buffer), statuses (after all)
+    kernel = StepKernel.__new__(StepKernel)
+    arrays = list(good)
+    arrays[broken] = value
+    try:
+        kernel.__init__(samples, width, qp_width, n_lower, *arrays, True)
+    except ValueError:
+        pass
+    for call in (lambda: kernel.step(0, np.zeros(12)), lambda: kernel.solved(0, np.zeros(4), "optimal", 1)):
+        try:
+            call()
+        except RuntimeError as error:
+            assert "not initialised" in str(error)
+        else:
+            raise AssertionError("a half-initialised kernel stepped")
+    try:
+        kernel.__init__(samples, width, qp_width, n_lower, *good, True)
+    except TypeError:  # initialised once
+        pass
+    else:
+        raise AssertionError("a second __init__ was accepted")
+print("refused")
+"""
+
+
+@needs_compiled
+def test_a_kernel_whose_init_failed_refuses_to_step():
+    ran = subprocess.run(
+        [sys.executable, "-c", HALF_INITIALISED],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=Path(__file__).resolve().parents[1],  # (-c: the checkout under test first on sys.path)
+    )
+    assert ran.returncode == 0 and ran.stdout.strip() == "refused", (ran.returncode, ran.stderr[-2000:])
 
 
 @needs_compiled

@@ -40,6 +40,7 @@ typedef struct {
     PyObject_HEAD
     Py_buffer buffers[N_BUFFERS];
     int acquired;           /* buffers held */
+    int ready;              /* __init__ completed: step and solved may run */
     PyObject *rows;         /* list of the K rows of inputs, as arrays */
     PyObject *statuses;     /* the log's (K,) statuses */
     double first_threshold;
@@ -109,8 +110,10 @@ static int kernel_init(StepKernel *self, PyObject *args, PyObject *Py_UNUSED(kwa
         take_buffer(self, qp_solved, QP_SOLVED, "qp_solved", k, 'C', 1, '?') < 0)
         return -1;
     if (!PyArray_Check(statuses) || PyArray_TYPE((PyArrayObject *)statuses) != NPY_OBJECT ||
-        !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)statuses) || PyArray_SIZE((PyArrayObject *)statuses) != k) {
-        PyErr_SetString(PyExc_ValueError, "StepKernel: statuses must be a contiguous object array of K items");
+        !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)statuses) || !PyArray_ISWRITEABLE((PyArrayObject *)statuses) ||
+        PyArray_SIZE((PyArrayObject *)statuses) != k) {
+        PyErr_SetString(PyExc_ValueError,
+                        "StepKernel: statuses must be a contiguous, writable object array of K items");
         return -1;
     }
     Py_INCREF(statuses);
@@ -121,7 +124,11 @@ static int kernel_init(StepKernel *self, PyObject *args, PyObject *Py_UNUSED(kwa
     }
     self->rows = PySequence_List(inputs); /* inputs[k] as arrays, made once */
     self->y = PyMem_Malloc(sizeof(double) * width);
-    if (self->rows == NULL || self->y == NULL) return -1;
+    if (self->rows == NULL || self->y == NULL) {
+        if (self->y == NULL) PyErr_NoMemory();
+        return -1;
+    }
+    self->ready = 1; /* (a failed __init__ leaves sizes set but buffers, rows or y missing) */
     return 0;
 }
 
@@ -132,6 +139,10 @@ static PyObject *row_of(StepKernel *self, Py_ssize_t k) {
 }
 
 static int step_index(StepKernel *self, PyObject *index, Py_ssize_t *k) {
+    if (!self->ready) {
+        PyErr_SetString(PyExc_RuntimeError, "StepKernel is not initialised");
+        return -1;
+    }
     *k = PyNumber_AsSsize_t(index, PyExc_IndexError);
     if (*k == -1 && PyErr_Occurred()) return -1;
     if (*k < 0 || *k >= self->samples) {
