@@ -120,12 +120,20 @@ def test_the_kernel_writes_the_python_qp_vectors(make_case, horizon):
     assert not log.qp_solved[3:].any() and (log.iterations[3:] == 0).all()
 
 
-@needs_compiled
-def test_a_shortcut_input_is_the_unconstrained_minimisers(make_case):
+def kernel_of(make_case):
+    """(case, started controller, compiled step) of an N = 5 MPC with the shortcut on."""
     case = make_case(controller={"kind": "mpc", "horizon": 5}, duration=2.0)
     controller = started(case)
-    maps, record = controller.maps, controller.record
-    step, _ = compiled_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), True)
+    step, _ = compiled_kernel(
+        controller.maps, controller.record, controller.qp_array, len(controller.qp.bound_x), True
+    )
+    return case, controller, step
+
+
+@needs_compiled
+def test_a_shortcut_input_is_the_unconstrained_minimisers(make_case):
+    _, controller, step = kernel_of(make_case)
+    maps = controller.maps
     x = np.zeros(12)
     x[2] = 1e-3
     y = maps.maps_x @ x + maps.offsets[4]
@@ -135,10 +143,8 @@ def test_a_shortcut_input_is_the_unconstrained_minimisers(make_case):
 
 @needs_compiled
 def test_bad_arguments_raise_and_name_the_array(make_case):
-    case = make_case(controller={"kind": "mpc", "horizon": 5}, duration=2.0)
-    controller = started(case)
+    case, controller, step = kernel_of(make_case)
     maps, record = controller.maps, controller.record
-    step, _ = compiled_kernel(maps, record, controller.qp_array, len(controller.qp.bound_x), True)
     with pytest.raises(IndexError):
         step(case.samples, np.zeros(12))
     with pytest.raises(ValueError, match="contiguous float64"):
