@@ -1,6 +1,6 @@
 """Work cases share is done once per process: the hover model per (vehicle, sample time), the
-condensed QP per MPC problem, the step maps per (QP, reference, sample times) (and the DARE, as
-before). Sharing it changes no bit of any result."""
+condensed QP per MPC problem, the step maps per (QP, reference, sample times), the weights per
+(weighting, model) (and the DARE, as before). Sharing it changes no bit of any result."""
 
 import sys
 import threading
@@ -23,6 +23,7 @@ def clear_caches() -> None:
     CONDENSED.clear()
     STEP_MAPS.clear()
     problem._RICCATI.clear()
+    problem.WEIGHTS.clear()
 
 
 @pytest.fixture
@@ -70,6 +71,7 @@ def test_cases_share_models_and_qps_and_give_the_same_bits_without_them(cases):
     assert len(HOVER_MODELS) == 2  # one per vehicle (the MPC models the plant's)
     assert len(CONDENSED) == 8  # one per (vehicle, horizon, condensing); both backends share it
     assert len(STEP_MAPS) == 8  # one reference and duration: one per QP
+    assert len(problem.WEIGHTS) == 2  # one weighting, one per model
     assert any(np.any(trajectory.qp_solved) for trajectory in shared)
     for own, common in zip(alone, shared, strict=False):
         assert own.solver_status == common.solver_status
@@ -83,6 +85,7 @@ def test_shared_arrays_are_read_only(cases):
     qp = next(iter(CONDENSED.values()))
     _, maps, _ = next(iter(STEP_MAPS.values()))
     shared = (model.ad, model.bd, qp.hessian, qp.constraints, qp.unc_x, qp.shift_primal.source)
+    shared += next(iter(problem.WEIGHTS.values()))[1]
     for array in (*shared, maps.offsets, maps.qp_offsets, maps.windows, maps.references):
         with pytest.raises(ValueError):
             array[...] = 0.0
@@ -105,6 +108,22 @@ def test_step_maps_are_shared_only_between_equal_references_and_times(make_case)
     ):
         simulate(case)
     assert len(STEP_MAPS) == 4
+
+
+def test_weights_are_shared_only_between_equal_weightings_and_models(make_case):
+    """Another q, r, terminal or cost, or another model (a mass), gets weights of its own; the same
+    arrays come back for the same."""
+    clear_caches()
+    specs = [{}, {"q": 10.0}, {"r": 2.0}, {"terminal": "stage"}, {"cost": "state"}]
+    cases = [make_case(controller={"kind": "mpc", "horizon": 4, **spec}, duration=0.4) for spec in specs]
+    cases.append(make_case(controller={"kind": "mpc", "horizon": 4}, duration=0.4, parameters={"mass": 3.0}))
+    for case in cases:
+        simulate(case)
+    assert len(problem.WEIGHTS) == len(cases)
+    model = next(iter(HOVER_MODELS.values()))
+    first = problem.weights(cases[0].controller, model)
+    assert all(a is b for a, b in zip(first, problem.weights(cases[0].controller, model), strict=True))
+    assert not np.array_equal(first[0], problem.weights(cases[1].controller, model)[0])
 
 
 @dataclass(frozen=True)

@@ -107,8 +107,31 @@ class MPCProblem:
         )
 
 
+#: ``weights`` of this process by (the spec's cost fields, the model's id) -> (the model, the weights):
+#: a sweep's cases share a few models (``LinearModel.at_hover`` is cached) and weightings, and the
+#: weights cost ~0.1 ms a case. Read-only arrays; cleared beyond WEIGHTS_CACHE_SIZE entries (the
+#: trajectory MPC asks with a new model each step).
+WEIGHTS: dict[tuple, tuple[LinearModel, tuple[np.ndarray, ...]]] = {}
+WEIGHTS_CACHE_SIZE = 64
+
+
 def weights(spec: MPCSpec, model: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(Q_s, P, R, K): stage and terminal weights (eqs. 4.1, 4.3-4.4), input weight, LQR gain."""
+    """(Q_s, P, R, K): stage and terminal weights (eqs. 4.1, 4.3-4.4), input weight, LQR gain, the
+    same arrays for the same spec fields and model (``WEIGHTS``)."""
+    key = (spec.cost, spec.q, spec.r, spec.terminal, id(model))
+    entry = WEIGHTS.get(key)  # read once: another thread (a threaded Dask worker) may clear the cache
+    if entry is not None and entry[0] is model:  # (a new model at a freed one's id is another key)
+        return entry[1]
+    computed = _weights(spec, model)
+    for array in computed:
+        array.setflags(write=False)
+    if len(WEIGHTS) >= WEIGHTS_CACHE_SIZE:
+        WEIGHTS.clear()
+    WEIGHTS[key] = model, computed
+    return computed
+
+
+def _weights(spec: MPCSpec, model: LinearModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if spec.cost == "output":
         stage = model.c.T @ (spec.q * np.eye(len(OUTPUT_INDEX))) @ model.c
     else:
