@@ -43,7 +43,9 @@ Kernel = tuple[
 ]
 
 
-def compiled_kernel(maps: StepMaps, record: CaseRecord, q: np.ndarray, n_lower: int, shortcut: bool):
+def compiled_kernel(
+    maps: StepMaps, record: CaseRecord, q: np.ndarray, n_lower: int, shortcut: bool
+) -> Kernel | None:
     """The compiled kernel of a case (None without the compiled module), writing into ``record``
     (its states, its log, and a new (K, 4) array whose rows are the inputs) and ``q`` (L + n_lower,),
     the QP's vectors, whose last n_lower entries repeat the n_lower before L (the -L x rows)."""
