@@ -6,10 +6,10 @@ import functools
 import math
 from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat
+from pydantic import BaseModel, ConfigDict, Field
 
 #: Rotor i's (x, y) position in the body frame per unit arm length, and its yaw direction (+1: its
 #: drag torque is +K_m/K_f per newton about body z). plus: the paper's numbering, rotor 1 at -x, 2 at
@@ -95,6 +95,12 @@ VEHICLES = {
 }
 
 
+#: A physical parameter of a study file, in SI units: strictly positive and at most 1e9, beyond which
+#: the model's products overflow (a mass of 1e308 kg made the hover thrust m g / 4 infinite, and the
+#: run an internal error, where the file can be refused with its key).
+Parameter = Annotated[float, Field(gt=0.0, le=1e9)]
+
+
 class ParameterOverrides(BaseModel):
     """Study-file overrides of ``QuadParams`` (any subset; every value strictly positive), on the
     parameter set ``vehicle`` when given. ``inertia`` alone makes the airframe isotropic."""
@@ -105,19 +111,19 @@ class ParameterOverrides(BaseModel):
         None, description="the parameter set overridden: paper (Table 1, the default) or hummingbird"
     )
 
-    mass: PositiveFloat | None = Field(None, description="m (kg); null: the vehicle's")
-    arm_length: PositiveFloat | None = Field(None, description="l, centre to rotor (m); null: the vehicle's")
-    gravity: PositiveFloat | None = Field(None, description="g (m/s^2); null: the vehicle's")
-    inertia: PositiveFloat | None = Field(
+    mass: Parameter | None = Field(None, description="m (kg); null: the vehicle's")
+    arm_length: Parameter | None = Field(None, description="l, centre to rotor (m); null: the vehicle's")
+    gravity: Parameter | None = Field(None, description="g (m/s^2); null: the vehicle's")
+    inertia: Parameter | None = Field(
         None, description="I = I_xx = I_yy = I_zz (kg m^2); alone: isotropic airframe; null: the vehicle's"
     )
-    moment_coefficient: PositiveFloat | None = Field(
+    moment_coefficient: Parameter | None = Field(
         None, description="K_m, rotor yaw torque per speed squared (N m s^2); null: the vehicle's"
     )
-    thrust_coefficient: PositiveFloat | None = Field(
+    thrust_coefficient: Parameter | None = Field(
         None, description="K_f, rotor thrust per speed squared (N s^2); null: the vehicle's"
     )
-    principal_inertias: tuple[PositiveFloat, PositiveFloat, PositiveFloat] | None = Field(
+    principal_inertias: tuple[Parameter, Parameter, Parameter] | None = Field(
         None, description="(I_xx, I_yy, I_zz) (kg m^2); null: the vehicle's"
     )
     configuration: Literal["plus", "x"] | None = Field(
