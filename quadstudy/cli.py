@@ -568,8 +568,12 @@ def bench(
                 raise BackendError(f"the sparse formulation needs proxsuite, not {backend!r}")
         except BackendError as error:
             problems.append(f"--backends: {error}")
-    if not math.isfinite(mass) or mass <= 0:
+    from quadstudy.vehicle.params import MAX_PARAMETER
+
+    if not 0 < mass < math.inf:  # (NaN fails it too)
         problems.append(f"--mass: expected a positive number of kg, got {mass!r}")
+    elif mass > MAX_PARAMETER:  # a study file's bound (vehicle/params.py)
+        problems.append(f"--mass: at most {MAX_PARAMETER:g} kg, got {mass!r}")
     if problems:
         _fail(problems)
     if json_file is not None:  # before the benchmark, not after minutes of it

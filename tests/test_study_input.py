@@ -128,6 +128,7 @@ def test_the_horizon_bound_follows_the_machine_and_can_be_raised(tmp_path):
     ("arguments", "line"),
     [
         (["--mass", "-1"], "--mass: expected a positive number of kg, got -1.0"),  # nan: test_error_lines
+        (["--mass", "1e308"], "--mass: at most 1e+09 kg, got 1e+308"),  # m g / 4 would overflow
         (
             ["--horizons", "100000000", "--max-horizon", "50"],
             "--horizons: horizon 100000000 is more than the limit of 50",

@@ -98,7 +98,8 @@ VEHICLES = {
 #: A physical parameter of a study file, in SI units: strictly positive and at most 1e9, beyond which
 #: the model's products overflow (a mass of 1e308 kg made the hover thrust m g / 4 infinite, and the
 #: run an internal error, where the file can be refused with its key).
-Parameter = Annotated[float, Field(gt=0.0, le=1e9)]
+MAX_PARAMETER = 1e9
+Parameter = Annotated[float, Field(gt=0.0, le=MAX_PARAMETER)]
 
 
 class ParameterOverrides(BaseModel):
