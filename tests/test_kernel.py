@@ -1,16 +1,14 @@
 """The compiled MPC step (``controllers/mpc/kernel.py``, ``_kernel.c``) against the Python step it
 replaces: the same arithmetic, so the same bits, on every kind of step."""
 
-import os
-import shutil
 import subprocess
 import sys
-import sysconfig
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from compilers import c_compiler
 
 from quadstudy.controllers.base import StepLog
 from quadstudy.controllers.mpc import controller as mpc_controller
@@ -52,12 +50,6 @@ CASES = {
 
 def python_step(monkeypatch):
     monkeypatch.setattr(mpc_controller, "compiled_kernel", lambda *args: None)
-
-
-def c_compiler() -> str | None:
-    """The C compiler setuptools would call (CC, else Python's own), if it is on the PATH."""
-    command = os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc"
-    return shutil.which(command.split()[0])
 
 
 @pytest.mark.skipif(c_compiler() is None, reason="no C compiler: the package has the Python step only")

@@ -16,7 +16,7 @@ from mcap.reader import make_reader
 
 from quadstudy.results import mcaplog
 from quadstudy.results.atomic import OutputError
-from quadstudy.results.jsonrows import TopicRows, fill_topics, token_array
+from quadstudy.results.jsonrows import TokenTable, TopicRows, fill_topics
 from quadstudy.results.mcaplog import (
     TOPIC_SCHEMAS,
     encode_case_log,
@@ -319,7 +319,9 @@ def test_row_template_writes_json_that_reads_back_every_float_exactly():
     rows = np.array(
         [[1e-5, 1e300, -0.0, 5e-324, 0.1 + 0.2, 3.0], [-1.5e-300, 2.0**53 + 2, 1 / 3, -7.0, 1e16, 0.0]]
     )
-    messages = fill_topics(len(rows), [TopicRows("/t", mcaplog._row_template(names), token_array(rows))])
+    table = TokenTable()
+    topic = TopicRows("/t", mcaplog._row_template(names), table.numbers(rows))
+    messages = fill_topics(len(rows), [topic], table)
     for message, row in zip(messages, rows.tolist(), strict=False):
         back = json.loads(message, parse_constant=reject_constant)
         assert list(back) == list(names) and list(back.values()) == row

@@ -32,7 +32,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import orjson
@@ -42,7 +42,7 @@ from mcap.writer import LIBRARY_IDENTIFIER
 from quadstudy import __version__
 from quadstudy.results import scene
 from quadstudy.results.atomic import write_atomic
-from quadstudy.results.jsonrows import TopicRows, fill_topics, token_array
+from quadstudy.results.jsonrows import TokenTable, TopicRows, fill_topics
 from quadstudy.results.mcapfile import ChannelDefinition, Messages, mcap_bytes
 from quadstudy.results.mcapscan import DamagedLog, Scan, scan
 from quadstudy.results.trajectory import (
@@ -173,7 +173,8 @@ def encode_case_log(
 ) -> bytes:
     """The bytes of the MCAP log ``write_case_log`` writes (same arguments, same errors), for a
     process that computes a case while another one writes the file."""
-    t_ns, topics = _data_topics(trajectory)
+    table = TokenTable()
+    t_ns, topics = _data_topics(trajectory, table)
     records = {
         "case": _case_metadata(trajectory, definition, case_id),
         "versions": _versions_metadata(versions),
@@ -183,13 +184,15 @@ def encode_case_log(
             raise ValueError(f"metadata record {name!r} is written by write_case_log itself")
         records[name] = _versions_metadata(record)
     arm_length, hover_thrust = _airframe(definition)
-    state, reference = topics[0].tokens, topics[1].tokens  # /state, /reference: x, y, z first
+    state, reference = topics[0].index, topics[1].index  # /state, /reference: x, y, z first
     angles = np.asarray(trajectory.state, dtype=float)[:, 3:6]  # checked finite, as the input
-    topics += scene.sample_topics(t_ns, state[:, :3], angles, trajectory.input, arm_length, hover_thrust)
+    topics += scene.sample_topics(
+        t_ns, state[:, :3], angles, trajectory.input, arm_length, hover_thrust, table
+    )
     layout = _layout(tuple(topic.topic for topic in topics))
-    payloads = fill_topics(len(t_ns), topics)
+    payloads = fill_topics(len(t_ns), topics, table)
     if len(t_ns):  # /scene/paths: one message, at the first sample
-        paths = scene.paths_message(topics[-1].tokens[0, :2].tolist(), reference[:, :3], state[:, :3])
+        paths = scene.paths_message(int(t_ns[0]), reference[:, :3], state[:, :3], table)
         payloads.insert(layout.paths_at, paths)
     ids, sequences = _order(layout, len(t_ns))
     return mcap_bytes(
@@ -270,19 +273,20 @@ def _geometry(vehicle: QuadParams) -> tuple[float, float]:
     return vehicle.arm_length, vehicle.hover_thrust_per_rotor
 
 
-def _data_topics(traj: Trajectory) -> tuple[np.ndarray, list[TopicRows]]:
-    """Validate the trajectory; its (K,) log times (int64 ns) and its data topics in ``TOPIC_ORDER``."""
+def _data_topics(traj: Trajectory, table: TokenTable) -> tuple[np.ndarray, list[TopicRows]]:
+    """Validate the trajectory; its (K,) log times (int64 ns) and its data topics in ``TOPIC_ORDER``,
+    their tokens added to ``table``."""
     time = _finite("time", traj.time, (None,))
     samples = len(time)
     if np.any(time[1:] < time[:-1]) or (samples and time[0] < 0):
         raise ValueError("trajectory.time must be non-negative and non-decreasing")
     t_ns = np.round(time * 1e9).astype(np.int64)  # rounds half to even, as Python's round
     floats = _float_arrays(traj, samples)
-    status, counts, solved = _solver_fields(traj, samples)
-    tokens, columns = _float_tokens(floats, samples)
-    blocks = {topic: tokens[:, columns[topic[1:]]] for topic in _FIELDS if topic[1:] in floats}
-    solver_floats = tokens[:, columns["solve_time_us"].start : columns["stage_cost"].stop]
-    blocks["/solver"] = _solver_tokens(status, counts, solved, solver_floats)
+    solver = _solver_fields(traj, samples, table)
+    index, columns = _float_tokens(floats, samples, table)
+    blocks = {topic: index[:, columns[topic[1:]]] for topic in _FIELDS if topic[1:] in floats}
+    solver_floats = index[:, columns["solve_time_us"].start : columns["stage_cost"].stop]
+    blocks["/solver"] = _solver_index(solver, solver_floats)
     return t_ns, [
         TopicRows(topic, _row_template(_FIELDS[topic]), blocks[topic]) for topic in _FIELDS if topic in blocks
     ]
@@ -299,7 +303,7 @@ _FIELDS = {
     "/measurement": STATE_NAMES,
 }
 _NULLABLE_FLOATS = ("cost", "stage_cost")  # no value: null
-_BOOLEANS = np.array([b"false", b"true"], dtype=object)  # JSON text of False, True
+_NULL = b"null"
 
 
 def _float_arrays(traj: Trajectory, samples: int) -> dict[str, np.ndarray]:
@@ -317,10 +321,12 @@ def _float_arrays(traj: Trajectory, samples: int) -> dict[str, np.ndarray]:
     return floats
 
 
-def _float_tokens(floats: dict[str, np.ndarray], samples: int) -> tuple[np.ndarray, dict[str, slice]]:
-    """(K, n) JSON tokens of every float side by side, in one orjson call (a missing cost null), and
-    each array's columns among them. ValueError naming the first non-finite entry of the first array
-    holding one (``_finite``), the costs aside."""
+def _float_tokens(
+    floats: dict[str, np.ndarray], samples: int, table: TokenTable
+) -> tuple[np.ndarray, dict[str, slice]]:
+    """(K, n) token indices of every float side by side, written in one orjson call (a missing cost
+    null), and each array's columns among them. ValueError naming the first non-finite entry of the
+    first array holding one (``_finite``), the costs aside."""
     columns, blocks, start = {}, [], 0
     for name, array in floats.items():
         width = 1 if array.ndim == 1 else array.shape[1]
@@ -335,9 +341,10 @@ def _float_tokens(floats: dict[str, np.ndarray], samples: int) -> tuple[np.ndarr
         for name, array in floats.items():
             if name not in _NULLABLE_FLOATS:
                 _finite(name, array, array.shape)
-    tokens = token_array(numbers)
-    tokens[:, nullable][missing] = b"null"
-    return tokens, columns
+    index = table.numbers(numbers)
+    if missing.any():
+        index[:, nullable][missing] = table.texts([_NULL])[0]
+    return index, columns
 
 
 @functools.cache
@@ -349,37 +356,51 @@ def _row_template(names: tuple[str, ...]) -> bytes:
     return ("{" + ",".join(f'"{name}":%s' for name in names) + "}").encode()
 
 
-def _solver_tokens(
-    status: np.ndarray, counts: np.ndarray, solved: np.ndarray, floats: np.ndarray
-) -> np.ndarray:
-    """(K, 7) ``/solver`` tokens in its fields' order from ``_solver_fields`` and the (K, 3) tokens of
-    solve time, cost and stage cost."""
-    count_tokens = token_array(counts)
-    return np.concatenate(
+class _SolverIndex(NamedTuple):
+    """Token indices (``TokenTable``) of the ``/solver`` fields that are not floats: (K,) each."""
+
+    status: np.ndarray
+    iterations: np.ndarray
+    qp_solved: np.ndarray
+    active_constraints: np.ndarray
+
+
+def _solver_index(solver: _SolverIndex, floats: np.ndarray) -> np.ndarray:
+    """(K, 7) ``/solver`` token indices in its fields' order, from ``_solver_fields`` and the (K, 3)
+    indices of solve time, cost and stage cost."""
+    return np.column_stack(
         (
-            status.reshape(-1, 1),
-            count_tokens[:, :1],  # iterations
+            solver.status,
+            solver.iterations,
             floats[:, :2],  # solve_time_us, cost
-            _BOOLEANS[solved.view(np.int8)].reshape(-1, 1),
-            count_tokens[:, 1:],  # active_constraints
+            solver.qp_solved,
+            solver.active_constraints,
             floats[:, 2:],  # stage_cost
-        ),
-        axis=1,
+        )
     )
 
 
-def _solver_fields(traj: Trajectory, samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The ``/solver`` fields that are not floats, checked: (K,) object JSON strings of the statuses,
-    (K, 2) int64 iterations and active constraints, (K,) bool qp_solved."""
+def _solver_fields(traj: Trajectory, samples: int, table: TokenTable) -> _SolverIndex:
+    """The ``/solver`` fields that are not floats, checked (JSON strings of the statuses,
+    non-negative integers of the iterations and active constraints, booleans of qp_solved), their
+    tokens added to ``table``."""
     status = list(traj.solver_status)
     if len(status) != samples or not all(isinstance(s, str) for s in status):
         raise ValueError(f"trajectory.solver_status must be {samples} strings")
-    texts = {name: orjson.dumps(name) for name in set(status)}  # JSON strings: may hold commas
+    names = dict.fromkeys(status)  # each status once, in order of first appearance
+    texts = table.texts([orjson.dumps(name) for name in names])  # JSON strings: may hold commas
+    codes = dict(zip(names, texts.tolist(), strict=True))
     counts = np.empty((samples, 2), dtype=np.int64)
     counts[:, 0] = _counts("solver_iterations", traj.solver_iterations, samples)
     solved = _booleans("qp_solved", traj.qp_solved, samples)
     counts[:, 1] = _counts("active_constraints", traj.active_constraints, samples)
-    return np.fromiter(map(texts.__getitem__, status), dtype=object, count=samples), counts, solved
+    count_index = table.numbers(counts)
+    return _SolverIndex(
+        np.fromiter(map(codes.__getitem__, status), dtype=np.int64, count=samples),
+        count_index[:, 0],
+        table.numbers(solved),
+        count_index[:, 1],
+    )
 
 
 def _array(name: str, value: Any, shape: tuple, dtype=None) -> np.ndarray:

@@ -25,8 +25,9 @@ import json
 from importlib.resources import files
 
 import numpy as np
+import orjson
 
-from quadstudy.results.jsonrows import TopicRows, fill_list, number_tokens, token_array
+from quadstudy.results.jsonrows import TokenTable, TopicRows, fill_lists
 
 SCHEMA_DIR = files("quadstudy") / "foxglove" / "schemas"
 WORLD, BODY = "world", "body"
@@ -44,6 +45,7 @@ THRUST_COLOR = {"r": 1.0, "g": 0.5, "b": 0.05, "a": 1.0}
 ARM_COLOR = {"r": 0.3, "g": 0.3, "b": 0.3, "a": 1.0}
 _UP = (0.0, -(0.5**0.5), 0.0, 0.5**0.5)  # rotates an arrow's +x onto +z (about y by -90 degrees)
 _DOWN = (0.0, 0.5**0.5, 0.0, 0.5**0.5)
+NS_PER_S = 1_000_000_000
 _SLOT = "@@slot@@"  # a value's place in a message template, filled by ``jsonrows``
 
 
@@ -151,22 +153,12 @@ PATHS = _template(
 
 
 #: a thrust arrow's orientation (JSON text): up for a positive thrust, down for a negative one.
-_ARROW_ORIENTATIONS = np.array(
-    [_template(_quaternion()) % tuple(number_tokens(np.array(q))) for q in (_UP, _DOWN)], dtype=object
-)
+_ARROW_ORIENTATIONS = tuple(orjson.dumps(_quaternion(*q)) for q in (_UP, _DOWN))
 
 
 def _stamps(t_ns: np.ndarray) -> np.ndarray:
     """(K, 2) int64 (sec, nsec) of log times in ns."""
-    return np.column_stack(np.divmod(np.asarray(t_ns, dtype=np.int64).reshape(-1), 1_000_000_000))
-
-
-@functools.lru_cache(maxsize=16)  # the cases of a study share their sample times
-def _stamp_tokens(t_ns: bytes) -> np.ndarray:
-    """(K, 2) JSON tokens (read-only object array) of the (sec, nsec) of the int64 log times ``t_ns``."""
-    tokens = token_array(_stamps(np.frombuffer(t_ns, dtype=np.int64)))
-    tokens.flags.writeable = False
-    return tokens
+    return np.column_stack(np.divmod(np.asarray(t_ns, dtype=np.int64).reshape(-1), NS_PER_S))
 
 
 def sample_topics(
@@ -176,11 +168,12 @@ def sample_topics(
     inputs: np.ndarray,
     arm_length: float,
     hover_thrust: float,
+    table: TokenTable,
 ) -> list[TopicRows]:
     """The scene's topics with a message per sample (``/tf``, ``/body/pose``, ``/scene/airframe``)
-    from (K,) log times (ns), the (K, 3) JSON tokens of the body's position (the state's x, y, z as
-    its ``/state`` messages hold them), (K, 3) angles (phi, theta, psi) and (K, 4) rotor thrust
-    deviations u (N), all finite:
+    from (K,) log times (ns), the (K, 3) token indices in ``table`` of the body's position (the
+    state's x, y, z as its ``/state`` messages hold them), (K, 3) angles (phi, theta, psi) and (K, 4)
+    rotor thrust deviations u (N), all finite; their other tokens are added to ``table``:
 
     - ``/tf`` world -> body and ``/body/pose`` (the body's pose in world): the position and the
       angles as a quaternion (the same tokens for both);
@@ -189,12 +182,12 @@ def sample_topics(
     """
     thrust = np.asarray(inputs, dtype=float) + hover_thrust
     lengths = np.abs(thrust) * (arm_length / hover_thrust)
-    stamps = _stamp_tokens(np.asarray(t_ns, dtype=np.int64).tobytes())
-    numbers = token_array(np.concatenate((quaternions_zyx(angles), lengths), axis=1))
+    stamps = table.numbers(_stamps(t_ns))
+    numbers = table.numbers(np.concatenate((quaternions_zyx(angles), lengths), axis=1))
     pose = np.concatenate((stamps, position, numbers[:, :4]), axis=1)
-    airframe = np.empty((len(thrust), 10), dtype=object)  # stamp, then per rotor orientation and length
+    airframe = np.empty((len(thrust), 10), dtype=np.int64)  # stamp, then per rotor orientation, length
     airframe[:, :2], airframe[:, 3::2] = stamps, numbers[:, 4:]
-    airframe[:, 2::2] = _ARROW_ORIENTATIONS[(thrust < 0.0).view(np.int8)]
+    airframe[:, 2::2] = table.texts(_ARROW_ORIENTATIONS)[(thrust < 0.0).view(np.int8)]
     return [
         TopicRows("/tf", TRANSFORM, pose),
         TopicRows("/body/pose", POSE, pose),
@@ -202,15 +195,12 @@ def sample_topics(
     ]
 
 
-def paths_message(stamp: list[bytes], reference: np.ndarray, flown: np.ndarray) -> bytes:
-    """``/scene/paths``: the reference and flown positions as two world line strips, from the JSON
-    tokens of their first sample's stamp (sec, nsec) and of the (K, 3) positions (m)."""
-    return PATHS % (*stamp, _points(reference), *stamp, _points(flown))
-
-
-def _points(positions: np.ndarray) -> bytes:
-    """The JSON list of Point3 objects of the (K, 3) tokens of positions."""
-    return fill_list(POINT, len(positions), positions.reshape(-1).tolist())
+def paths_message(first_ns: int, reference: np.ndarray, flown: np.ndarray, table: TokenTable) -> bytes:
+    """``/scene/paths``: the reference and flown positions as two world line strips, stamped with
+    the first sample's log time (ns), from the (K, 3) token indices in ``table`` of the positions (m)."""
+    stamp = [orjson.dumps(part) for part in divmod(first_ns, NS_PER_S)]
+    reference_points, flown_points = fill_lists(POINT, (reference, flown), table)
+    return PATHS % (*stamp, reference_points, *stamp, flown_points)
 
 
 @functools.cache
