@@ -6,11 +6,16 @@ that is undefined for the data (no MPC cost, a flat step, ...); no function rais
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from quadstudy.results.trajectory import OUTPUT_NAMES
+
+#: ``tracking_rmse``'s keys: the RMSE of each output, then the position norm.
+OUTPUT_RMSE_COLUMNS = tuple(f"rmse_{name}" for name in OUTPUT_NAMES)
+TRACKING_COLUMNS = (*OUTPUT_RMSE_COLUMNS, "rmse_norm")
 
 
 def rmse(signal: np.ndarray, reference: np.ndarray) -> float:
@@ -23,14 +28,14 @@ def rmse(signal: np.ndarray, reference: np.ndarray) -> float:
     return float(np.sqrt(np.mean(error**2))) if error.size else float("nan")
 
 
-def _column_rmse(signal: np.ndarray, reference: np.ndarray) -> list[float]:
-    """``rmse`` of each column of (K, n) arrays, in one reduction per step: the columns are made rows,
-    each reduced alone (numpy's summation of a row is its summation of the same 1-D column, so each
-    value is ``rmse``'s to the bit)."""
-    error = (np.asarray(signal, dtype=float) - np.asarray(reference, dtype=float)).T.copy()
-    if error.shape[1] == 0:
-        return [float("nan")] * error.shape[0]
-    return np.sqrt(np.mean(error**2, axis=1)).tolist()
+def squared_errors(signal: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(n, K) squared errors (signal - reference)^2 of (K, n) arrays, one C-contiguous row per column.
+
+    numpy sums a contiguous row as it sums the same 1-D column (pairwise summation), so a row's mean
+    (``tracking_rmse_of_squares``) has ``rmse``'s bits for that column.
+    """
+    error = np.subtract(np.asarray(signal, dtype=float).T, np.asarray(reference, dtype=float).T, order="C")
+    return np.square(error, out=error)
 
 
 def tracking_rmse(outputs: np.ndarray, reference: np.ndarray) -> dict[str, float]:
@@ -42,10 +47,20 @@ def tracking_rmse(outputs: np.ndarray, reference: np.ndarray) -> dict[str, float
     - ``rmse_x``, ``rmse_y``, ``rmse_z`` (m), ``rmse_psi`` (rad): ``rmse`` of each column.
     - ``rmse_norm`` (m): sqrt(rmse_x^2 + rmse_y^2 + rmse_z^2), Table 4's "Norm" (psi excluded).
     """
-    result = dict(
-        zip((f"rmse_{name}" for name in OUTPUT_NAMES), _column_rmse(outputs, reference), strict=True)
-    )
-    result["rmse_norm"] = float(np.linalg.norm([result[f"rmse_{name}"] for name in "xyz"]))
+    return tracking_rmse_of_squares(squared_errors(outputs, reference))
+
+
+def tracking_rmse_of_squares(squares: np.ndarray) -> dict[str, float]:
+    """``tracking_rmse`` from the (4, K) ``squared_errors`` of the outputs, or of the K samples kept
+    (``squares[:, kept]``); all NaN for K = 0."""
+    samples = squares.shape[1]
+    if samples == 0:
+        return dict.fromkeys(TRACKING_COLUMNS, float("nan"))
+    squares = np.ascontiguousarray(squares)  # C order: squares[:, mask] is not, and its rows sum otherwise
+    rms = np.sqrt(np.add.reduce(squares, axis=1) / samples)  # np.mean's sum and division, per row
+    position = rms[:3]
+    result = dict(zip(OUTPUT_RMSE_COLUMNS, rms.tolist(), strict=True))
+    result["rmse_norm"] = math.sqrt(position.dot(position))  # np.linalg.norm's sqrt(x . x), unchecked
     return result
 
 

@@ -47,14 +47,12 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
     """The summary row of one case (SPEC section 5 metrics; NaN where a metric does not apply)."""
     row = case_columns(case)
     row.update(status=trajectory.status, message=trajectory.message, samples=trajectory.samples)
-    row.update(
-        metrics.tracking_rmse(trajectory.outputs, trajectory.reference)
-        if trajectory.samples
-        else dict.fromkeys(("rmse_x", "rmse_y", "rmse_z", "rmse_psi", "rmse_norm"), np.nan)
-    )
-    row.update(step_columns(case, trajectory))
-    row["max_abs_u"] = float(np.max(np.abs(trajectory.input))) if trajectory.samples else np.nan
-    row.update(reference_columns(case, trajectory))
+    outputs = trajectory.outputs  # once: each read copies the state's columns
+    squares = metrics.squared_errors(outputs, trajectory.reference)
+    row.update(metrics.tracking_rmse_of_squares(squares))
+    row.update(step_columns(case, trajectory.time, outputs))
+    row["max_abs_u"] = float(np.abs(trajectory.input).max()) if trajectory.samples else np.nan
+    row.update(reference_columns(case, trajectory.time, squares, row["rmse_norm"]))
     row["constraint_active_steps"] = int(np.sum(trajectory.active_constraints > 0))
     row["qp_steps"] = int(np.sum(trajectory.qp_solved))
     counts = Counter(trajectory.solver_status)
@@ -73,17 +71,19 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
     return row
 
 
-def reference_columns(case: CaseSpec, trajectory: Trajectory) -> dict:
+def reference_columns(case: CaseSpec, time: np.ndarray, squares: np.ndarray, rmse_norm: float) -> dict:
     """Where the reference asks for more than the vehicle has (``vehicle/flatness.py``): from when (s),
     which limit, and the peak thrust it needs (in m g), NaN, 'none' and NaN when it never does; and
     ``rmse_norm_feasible`` (m), the RMSE norm over the logged samples before that time (all of them
-    when the reference never asks too much; NaN without one)."""
+    when the reference never asks too much; NaN without one).
+
+    time: (K,) sample times (s); squares: (4, K) ``metrics.squared_errors`` of the outputs; rmse_norm:
+    the norm of their RMSEs over all K samples, which is ``rmse_norm_feasible`` when all are feasible.
+    """
     short = case.reference_shortfall()
-    feasible = trajectory.time < (np.inf if short is None else short.first_s)
+    feasible = time < (np.inf if short is None else short.first_s)
     rmse = (
-        metrics.tracking_rmse(trajectory.outputs[feasible], trajectory.reference[feasible])["rmse_norm"]
-        if feasible.any()
-        else np.nan
+        rmse_norm if feasible.all() else metrics.tracking_rmse_of_squares(squares[:, feasible])["rmse_norm"]
     )
     if short is None:
         return {
@@ -100,15 +100,18 @@ def reference_columns(case: CaseSpec, trajectory: Trajectory) -> dict:
     }
 
 
-def step_columns(case: CaseSpec, trajectory: Trajectory) -> dict:
-    """Rise, settling, overshoot of the stepped axis (step references only; MATLAB stepinfo)."""
+def step_columns(case: CaseSpec, time: np.ndarray, outputs: np.ndarray) -> dict:
+    """Rise, settling, overshoot of the stepped axis (step references only; MATLAB stepinfo).
+
+    time: (K,) sample times (s); outputs: (K, 4) ``Trajectory.outputs``.
+    """
     names = ("rise_time_s", "settling_time_s", "overshoot_pct")
     reference = case.reference
-    if reference.kind != "step" or trajectory.samples < 2:
+    if reference.kind != "step" or len(time) < 2:
         return dict.fromkeys(names, np.nan)
     axis = {"x": 0, "y": 1, "z": 2, "psi": 3}[reference.axis]
     start = reference.initial[axis]
-    info = metrics.step_info(trajectory.time, trajectory.outputs[:, axis], y_initial=start)
+    info = metrics.step_info(time, outputs[:, axis], y_initial=start)
     return {name: getattr(info, name) for name in names}
 
 
