@@ -179,6 +179,23 @@ def test_lyapunov_violations():
     assert empty["lyapunov_violations"] == 0 and math.isnan(empty["lyapunov_worst"])
 
 
+def test_value_function_checks_scale_the_lyapunov_tolerance_by_the_largest_cost():
+    # tol = 1e-6 * 2e6 = 2: k = 0 gives -1 + 2.5 = 1.5, within it (an absolute 1e-6 would count it)
+    big = metrics.value_function_checks([2e6, 2e6 - 1.0, 2e6 - 3.0], [2.5, 1.5, np.nan], 1e-6)
+    assert big == {
+        "vstar_increases": 0,
+        "vstar_max_increase": 0.0,
+        "lyapunov_violations": 0,
+        "lyapunov_worst": 1.5,
+    }
+    small = metrics.value_function_checks([0.5, 0.25], [0.25 + 1e-5, 0.0], 1e-6)  # tol = 1e-6 * max(1, 0.5)
+    assert small["lyapunov_violations"] == 1 and small["lyapunov_worst"] == pytest.approx(1e-5)
+    # an infinite V* makes the tolerance infinite; its pairs are not checked, the finite one is
+    infinite = metrics.value_function_checks([1.0, np.inf, 2.0, 1.0], [0.0, 0.0, 5.0, np.nan], 1e-6)
+    assert (infinite["lyapunov_violations"], infinite["lyapunov_worst"]) == (0, 4.0)
+    assert (infinite["vstar_increases"], infinite["vstar_max_increase"]) == (0, 0.0)
+
+
 def test_solve_time_percentiles():
     times = np.append(np.arange(1.0, 101.0), np.nan)  # 1..100 us and one missing entry
     result = metrics.solve_time_percentiles(times)

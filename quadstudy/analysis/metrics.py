@@ -169,11 +169,26 @@ def step_info(
     return StepInfo(float(rise), settling, overshoot, undershoot, peak, peak_time)
 
 
-def _increments(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(K-1,) mask of the pairs (k, k+1) with both V* finite, and V*(k+1) - V*(k) on those pairs."""
-    cost = np.asarray(cost, dtype=float)
-    valid = np.isfinite(cost[:-1]) & np.isfinite(cost[1:])
-    return valid, np.diff(cost)[valid]
+@dataclass(frozen=True)
+class _ValueSteps:
+    """V*(k) and its steps, found once for both value-function checks.
+
+    cost: (K,) V*(k) as floats. magnitude: (K,) |V*(k)|. finite: (K,) V*(k) is finite.
+    valid: (K-1,) both V*(k) and V*(k+1) are finite. increments: V*(k+1) - V*(k) on the valid pairs.
+    """
+
+    cost: np.ndarray
+    magnitude: np.ndarray
+    finite: np.ndarray
+    valid: np.ndarray
+    increments: np.ndarray
+
+    @classmethod
+    def of(cls, cost: np.ndarray) -> _ValueSteps:
+        cost = np.asarray(cost, dtype=float)
+        finite = np.isfinite(cost)
+        valid = finite[:-1] & finite[1:]
+        return cls(cost, np.abs(cost), finite, valid, (cost[1:] - cost[:-1])[valid])  # np.diff's subtraction
 
 
 def value_function_stats(cost: np.ndarray) -> dict[str, float]:
@@ -187,16 +202,7 @@ def value_function_stats(cost: np.ndarray) -> dict[str, float]:
     - ``vstar_max_increase``: the largest counted V*(k+1) - V*(k) (cost unit); 0.0 if none;
       NaN if there is no finite pair (no cost: a PID, or a case that stopped at once).
     """
-    _, increments = _increments(cost)
-    if increments.size == 0:
-        return {"vstar_increases": 0, "vstar_max_increase": float("nan")}
-    cost = np.asarray(cost, dtype=float)
-    tol = 1e-9 * float(np.abs(cost[np.isfinite(cost)]).max()) + 1e-12
-    increases = increments[increments > tol]
-    return {
-        "vstar_increases": int(increases.size),
-        "vstar_max_increase": float(increases.max()) if increases.size else 0.0,
-    }
+    return _vstar_increases(_ValueSteps.of(cost))
 
 
 def lyapunov_violations(cost: np.ndarray, stage_cost: np.ndarray, tol: float) -> dict[str, float]:
@@ -209,8 +215,40 @@ def lyapunov_violations(cost: np.ndarray, stage_cost: np.ndarray, tol: float) ->
     - ``lyapunov_violations``: the number of k with left-hand side > tol.
     - ``lyapunov_worst``: the largest left-hand side (cost unit); NaN if no k can be checked.
     """
-    valid, increments = _increments(cost)
-    lhs = increments + np.asarray(stage_cost, dtype=float)[:-1][valid]
+    return _lyapunov_check(_ValueSteps.of(cost), stage_cost, tol)
+
+
+def value_function_checks(
+    cost: np.ndarray, stage_cost: np.ndarray, relative_tolerance: float
+) -> dict[str, float]:
+    """``value_function_stats`` and ``lyapunov_violations`` of one trajectory, V*'s steps found once.
+
+    cost, stage_cost: (K,) as there. The Lyapunov tol is relative_tolerance max(1, max_k |V*(k)|),
+    the max over the V* that are not NaN (an infinite V* makes tol infinite; tol = relative_tolerance
+    when no V* is finite). Returns both functions' keys.
+    """
+    steps = _ValueSteps.of(cost)
+    scale = float(np.fmax.reduce(steps.magnitude)) if steps.finite.any() else 0.0  # np.nanmax's reduction
+    return {
+        **_vstar_increases(steps),
+        **_lyapunov_check(steps, stage_cost, relative_tolerance * max(scale, 1.0)),
+    }
+
+
+def _vstar_increases(steps: _ValueSteps) -> dict[str, float]:
+    increments = steps.increments
+    if increments.size == 0:
+        return {"vstar_increases": 0, "vstar_max_increase": float("nan")}
+    tol = 1e-9 * float(steps.magnitude[steps.finite].max()) + 1e-12
+    increases = increments[increments > tol]
+    return {
+        "vstar_increases": int(increases.size),
+        "vstar_max_increase": float(increases.max()) if increases.size else 0.0,
+    }
+
+
+def _lyapunov_check(steps: _ValueSteps, stage_cost: np.ndarray, tol: float) -> dict[str, float]:
+    lhs = steps.increments + np.asarray(stage_cost, dtype=float)[:-1][steps.valid]
     lhs = lhs[np.isfinite(lhs)]
     return {
         "lyapunov_violations": int(np.count_nonzero(lhs > tol)),

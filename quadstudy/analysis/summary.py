@@ -61,12 +61,8 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
     )
     row.update({f"n_{status}": counts.get(status, 0) for status in STEP_STATUSES})
     row.update(metrics.solve_time_percentiles(trajectory.solve_time_us))
-    row.update(metrics.value_function_stats(trajectory.cost))
-    scale = np.nanmax(np.abs(trajectory.cost)) if np.any(np.isfinite(trajectory.cost)) else 0.0
     row.update(
-        metrics.lyapunov_violations(
-            trajectory.cost, trajectory.stage_cost, LYAPUNOV_RELATIVE_TOLERANCE * max(scale, 1.0)
-        )
+        metrics.value_function_checks(trajectory.cost, trajectory.stage_cost, LYAPUNOV_RELATIVE_TOLERANCE)
     )
     return row
 
