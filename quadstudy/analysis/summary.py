@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections import Counter
 
 import numpy as np
 
@@ -53,13 +52,7 @@ def summarize(case: CaseSpec, trajectory: Trajectory) -> dict:
     row.update(step_columns(case, trajectory.time, outputs))
     row["max_abs_u"] = float(np.abs(trajectory.input).max()) if trajectory.samples else np.nan
     row.update(reference_columns(case, trajectory.time, squares, row["rmse_norm"]))
-    row["constraint_active_steps"] = int(np.sum(trajectory.active_constraints > 0))
-    row["qp_steps"] = int(np.sum(trajectory.qp_solved))
-    counts = Counter(trajectory.solver_status)
-    row["fallback_steps"] = sum(
-        n for status, n in counts.items() if status not in USABLE_STEPS and status != NO_QP
-    )
-    row.update({f"n_{status}": counts.get(status, 0) for status in STEP_STATUSES})
+    row.update(solver_columns(trajectory))
     row.update(metrics.solve_time_percentiles(trajectory.solve_time_us))
     row.update(
         metrics.value_function_checks(trajectory.cost, trajectory.stage_cost, LYAPUNOV_RELATIVE_TOLERANCE)
@@ -109,6 +102,20 @@ def step_columns(case: CaseSpec, time: np.ndarray, outputs: np.ndarray) -> dict:
     start = reference.initial[axis]
     info = metrics.step_info(time, outputs[:, axis], y_initial=start)
     return {name: getattr(info, name) for name in names}
+
+
+def solver_columns(trajectory: Trajectory) -> dict:
+    """How the controller's steps went: steps with an active constraint, steps that ran a QP, steps
+    that applied a fallback (any status but a usable one or ``none``), and a count per step status."""
+    statuses = list(trajectory.solver_status)  # list.count per known status: a C scan each, no Counter
+    counts = {status: statuses.count(status) for status in STEP_STATUSES}
+    answered = sum(counts[status] for status in USABLE_STEPS) + counts[NO_QP]
+    return {
+        "constraint_active_steps": int(np.count_nonzero(trajectory.active_constraints > 0)),
+        "qp_steps": int(np.count_nonzero(trajectory.qp_solved)),
+        "fallback_steps": len(statuses) - answered,
+        **{f"n_{status}": n for status, n in counts.items()},
+    }
 
 
 def row_to_json(row: dict) -> str:
