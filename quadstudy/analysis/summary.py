@@ -121,18 +121,27 @@ def solver_columns(trajectory: Trajectory) -> dict:
 def row_to_json(row: dict) -> str:
     """A summary row as standard JSON text: numpy scalars as numbers, NaN and None as null (CSV writes
     both as an empty cell), an infinity as {"float": "inf"} or {"float": "-inf"}."""
-    return json.dumps({key: _plain(value) for key, value in row.items()}, allow_nan=False)
+    return _STRICT_JSON.encode({key: _plain(value) for key, value in row.items()})
 
 
 def row_from_json(text: str) -> dict:
     """The row ``row_to_json`` wrote (null -> None)."""
-    return {
-        key: float(value["float"]) if isinstance(value, dict) else value
-        for key, value in json.loads(text).items()
-    }
+    row = json.loads(text)
+    if text.find("{", 1) < 0:  # no object inside the row's, so no infinity to restore
+        return row
+    return {key: float(value["float"]) if isinstance(value, dict) else value for key, value in row.items()}
+
+
+#: ``json.dumps(..., allow_nan=False)``'s encoder, made once rather than on every call.
+_STRICT_JSON = json.JSONEncoder(allow_nan=False)
+#: The types JSON writes as they are (a float too, when finite).
+_AS_IS = frozenset({str, int, bool, type(None)})
 
 
 def _plain(value):
+    kind = type(value)
+    if kind in _AS_IS or (kind is float and math.isfinite(value)):  # most values: tested first, by type
+        return value
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
