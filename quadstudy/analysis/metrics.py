@@ -267,12 +267,13 @@ def solve_time_percentiles(solve_time_us: np.ndarray) -> dict[str, float]:
     times = times[np.isfinite(times)]
     if times.size == 0:
         return {"solve_time_p50_us": float("nan"), "solve_time_p99_us": float("nan")}
-    p50, p99 = _percentiles(np.sort(times), (0.5, 0.99))
+    times.sort()  # in place: the mask made a copy
+    p50, p99 = _percentiles(times.tolist(), (0.5, 0.99))  # Python floats: the same IEEE operations, cheaper
     return {"solve_time_p50_us": p50, "solve_time_p99_us": p99}
 
 
-def _percentiles(ordered: np.ndarray, quantiles: tuple[float, ...]) -> list[float]:
-    """Quantiles of sorted (n,) data by linear interpolation between order statistics (numpy's default
+def _percentiles(ordered: list[float], quantiles: tuple[float, ...]) -> list[float]:
+    """Quantiles of sorted data by linear interpolation between order statistics (numpy's default
     method; ``np.percentile`` costs 50 us of checks on a case's few values)."""
     values = []
     for q in quantiles:
