@@ -121,7 +121,7 @@ def solver_columns(trajectory: Trajectory) -> dict:
 def row_to_json(row: dict) -> str:
     """A summary row as standard JSON text: numpy scalars as numbers, NaN and None as null (CSV writes
     both as an empty cell), an infinity as {"float": "inf"} or {"float": "-inf"}."""
-    return _STRICT_JSON.encode({key: _plain(value) for key, value in row.items()})
+    return _STRICT_JSON.encode(_json_values(row))
 
 
 def row_from_json(text: str) -> dict:
@@ -132,15 +132,33 @@ def row_from_json(text: str) -> dict:
     return {key: float(value["float"]) if isinstance(value, dict) else value for key, value in row.items()}
 
 
+def row_record(row: dict) -> tuple[str, dict]:
+    """``row_to_json(row)`` and ``row_from_json`` of that text, the second without parsing the text when
+    it can: JSON reads back str keys and str, int, float, bool and None values as they were written (a
+    float's repr gives back its bits), so a row of only those is its own reading; one with another (an
+    infinity's object, an instance of a subclass, a list) is read from the text."""
+    values = _json_values(row)
+    text = _STRICT_JSON.encode(values)
+    if _KEY_TYPES.issuperset(map(type, values)) and _JSON_SCALARS.issuperset(map(type, values.values())):
+        return text, values
+    return text, row_from_json(text)
+
+
 #: ``json.dumps(..., allow_nan=False)``'s encoder, made once rather than on every call.
 _STRICT_JSON = json.JSONEncoder(allow_nan=False)
-#: The types JSON writes as they are (a float too, when finite).
-_AS_IS = frozenset({str, int, bool, type(None)})
+#: The types JSON writes and reads back as they are (a float only when finite).
+_JSON_SCALARS = frozenset({str, int, float, bool, type(None)})
+_KEY_TYPES = frozenset({str})  # JSON's only key type
+
+
+def _json_values(row: dict) -> dict:
+    """The row with each value as the JSON text holds it (``_plain``)."""
+    return {key: _plain(value) for key, value in row.items()}
 
 
 def _plain(value):
     kind = type(value)
-    if kind in _AS_IS or (kind is float and math.isfinite(value)):  # most values: tested first, by type
+    if kind in _JSON_SCALARS and (kind is not float or math.isfinite(value)):  # most values: by type first
         return value
     if isinstance(value, np.generic):
         value = value.item()

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from quadstudy.analysis.summary import row_from_json, row_to_json, summarize
+from quadstudy.analysis.summary import row_from_json, row_record, row_to_json, summarize
 from quadstudy.results.atomic import OutputError, write_atomic
 from quadstudy.results.check import DamagedLog, check_log
 from quadstudy.results.commit import LogBatch
@@ -137,8 +137,8 @@ def simulate_case(case: CaseSpec) -> Trajectory:
 
 
 def compute_case(case: CaseSpec) -> CaseResult:
-    """Simulate one case and encode its MCAP log (in a worker, or here); the summary row goes
-    through the same JSON as the log's record, so a fresh row and a resumed one are equal."""
+    """Simulate one case and encode its MCAP log (in a worker, or here); the summary row is the one
+    the log's record reads back as (``summary.row_record``), so a fresh row and a resumed one are equal."""
     trajectory = simulate_case(case)
     try:
         return _result(case, trajectory)
@@ -148,11 +148,11 @@ def compute_case(case: CaseSpec) -> CaseResult:
 
 def _result(case: CaseSpec, trajectory: Trajectory) -> CaseResult:
     # the row of the sample times the log keeps: the one ``reusable_outcome`` recomputes from the log
-    row_text = row_to_json(_summary(case, replace(trajectory, time=logged_times(trajectory.time))))
+    row_text, row = row_record(_summary(case, replace(trajectory, time=logged_times(trajectory.time))))
     definition = case.definition()
     record = {"case_hash": definition_hash(definition), "summary_row": row_text}
     log = encode_case_log(trajectory, definition, package_versions(), extra_metadata={RUN_RECORD: record})
-    return CaseResult(_outcome(case, trajectory.status, trajectory.message, row_from_json(row_text)), log)
+    return CaseResult(_outcome(case, trajectory.status, trajectory.message, row), log)
 
 
 def _summary(case: CaseSpec, trajectory: Trajectory) -> dict:
