@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -169,15 +170,13 @@ def step_info(
     return StepInfo(float(rise), settling, overshoot, undershoot, peak, peak_time)
 
 
-@dataclass(frozen=True)
-class _ValueSteps:
-    """V*(k) and its steps, found once for both value-function checks.
+class _ValueSteps(NamedTuple):  # not a frozen dataclass: made per case, a tuple costs a third
+    """V*'s steps, found once for both value-function checks.
 
-    cost: (K,) V*(k) as floats. magnitude: (K,) |V*(k)|. finite: (K,) V*(k) is finite.
-    valid: (K-1,) both V*(k) and V*(k+1) are finite. increments: V*(k+1) - V*(k) on the valid pairs.
+    magnitude: (K,) |V*(k)|. finite: (K,) V*(k) is finite. valid: (K-1,) both V*(k) and V*(k+1)
+    are finite. increments: V*(k+1) - V*(k) on the valid pairs.
     """
 
-    cost: np.ndarray
     magnitude: np.ndarray
     finite: np.ndarray
     valid: np.ndarray
@@ -188,7 +187,7 @@ class _ValueSteps:
         cost = np.asarray(cost, dtype=float)
         finite = np.isfinite(cost)
         valid = finite[:-1] & finite[1:]
-        return cls(cost, np.abs(cost), finite, valid, (cost[1:] - cost[:-1])[valid])  # np.diff's subtraction
+        return cls(np.abs(cost), finite, valid, (cost[1:] - cost[:-1])[valid])  # np.diff's subtraction
 
 
 def value_function_stats(cost: np.ndarray) -> dict[str, float]:
