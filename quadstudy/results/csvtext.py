@@ -41,17 +41,32 @@ def _texts(values: list, integers: bool) -> list[str]:
     present = [value for value in values if value is not _MISSING and value is not None]
     if integers:
         return ["" if _missing(value) else str(int(value)) for value in values]
-    kinds = {_kind(value) for value in present}
+    kinds = _kinds(present)
     if kinds == {"int"} and len(present) == len(values):
         return [str(value) for value in values]
-    if kinds and kinds <= {"int", "float"}:
-        numbers = np.array([math.nan if _missing(value) else float(value) for value in values])
+    if kinds and kinds <= {"int", "float"}:  # (a NaN is a float: missing too)
+        numbers = np.array(
+            [math.nan if value is None or value is _MISSING else float(value) for value in values]
+        )
         texts = numbers.astype(str)
         texts[np.isnan(numbers)] = ""
         return texts.tolist()
     if kinds == {"bool"} and len(present) == len(values):
         return [str(value) for value in values]
     return ["" if _missing(value) else str(value) for value in values]
+
+
+#: The kind of a value of these exact types (a summary's JSON values), found by type: ``_kind``'s answer.
+_KIND_OF_TYPE = {bool: "bool", int: "int", float: "float", str: "other"}
+
+
+def _kinds(values: list) -> set[str]:
+    """The kinds (``_kind``) among ``values``: by their types when all are exactly ``_KIND_OF_TYPE``'s
+    (no call per value), else value by value."""
+    types = set(map(type, values))
+    if types <= _KIND_OF_TYPE.keys():
+        return {_KIND_OF_TYPE[kind] for kind in types}
+    return {_kind(value) for value in values}
 
 
 def _kind(value) -> str:
