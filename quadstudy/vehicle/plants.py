@@ -73,38 +73,55 @@ def integrate_interval(rate_of, law: ContinuousLaw | None, ts: float, state, u, 
     return solve_ivp(rhs, (0.0, ts), state, method="DOP853", rtol=RTOL, atol=ATOL).y[:, -1]
 
 
+def interval_maps(model: LinearModel, law: ContinuousLaw | None) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b): one sample interval of the linear plant, [x; c]_{k+1} = a [x; c]_k + b [u_k; rate_k; f_k]:
+    A_d (12, 12) and [B_d E_d] (12, 7) of the model, or with a linear ContinuousLaw the exact ZOH of
+    the closed loop, (12 + nc, 12 + nc) and (12 + nc, 4 + nc + 3)."""
+    if law is None or not law.linear:
+        return model.ad, np.hstack([model.bd, model.ed])
+    nc = law.rate_x.shape[0]
+    a = np.block([[model.a + model.b @ law.gain_x, model.b @ law.gain_c], [law.rate_x, np.zeros((nc, nc))]])
+    e = np.vstack([force_input_matrix(model.params), np.zeros((nc, 3))])
+    b = np.hstack(
+        [
+            np.vstack([model.b, np.zeros((nc, N_INPUTS))]),
+            np.vstack([np.zeros((N_STATES, nc)), np.eye(nc)]),
+            e,
+        ]
+    )
+    return zoh(a, b, model.ts)
+
+
 class LinearPlant:
-    """x_{k+1} = A_d x_k + B_d u_k + E_d f_k (eq. 2.20), or its closed-loop ZOH with a ContinuousLaw;
-    a law that is not linear (``ContinuousLaw.linear``) is integrated with the linear model instead."""
+    """x_{k+1} = A_d x_k + B_d u_k + E_d f_k (eq. 2.20), or its closed-loop ZOH with a ContinuousLaw
+    (``interval_maps``); a law that is not linear (``ContinuousLaw.linear``) is integrated with the
+    linear model instead."""
 
     def __init__(self, model: LinearModel, law: ContinuousLaw | None) -> None:
         self.model, self.law = model, law
         self._integrated = law is not None and not law.linear
-        if law is None or self._integrated:
-            self._a, self._b = model.ad, np.hstack([model.bd, np.zeros((N_STATES, 0)), model.ed])
-            return
-        nc = law.rate_x.shape[0]
-        a = np.block(
-            [[model.a + model.b @ law.gain_x, model.b @ law.gain_c], [law.rate_x, np.zeros((nc, nc))]]
-        )
-        e = np.vstack([force_input_matrix(model.params), np.zeros((nc, 3))])
-        b = np.hstack(
-            [
-                np.vstack([model.b, np.zeros((nc, N_INPUTS))]),
-                np.vstack([np.zeros((N_STATES, nc)), np.eye(nc)]),
-                e,
-            ]
-        )
-        self._a, self._b = zoh(a, b, model.ts)
+        a, b = interval_maps(model, law)
+        self._a, self._b = np.ascontiguousarray(a), np.ascontiguousarray(b)  # (``dot`` copies others)
+        self._a_state, self._b_held = np.zeros(len(a)), np.zeros(len(a))  # the products' buffers
+        self._held = np.zeros(b.shape[1])  # [u; rate; force], rewritten by every ``advance``
+        nc = len(a) - N_STATES
+        self._rates, self._forces = slice(N_INPUTS, N_INPUTS + nc), slice(N_INPUTS + nc, None)
 
     def advance(self, state: np.ndarray, u: np.ndarray, rate: np.ndarray, force: np.ndarray) -> np.ndarray:
-        """Next augmented state [x; c] from [x; c] (12 + nc,), held u (4,), rate (nc,), force (3,) N."""
+        """Next augmented state [x; c] (a new array) from [x; c] (12 + nc,), held u (4,), rate (nc,)
+        and force (3,) N: a [x; c] + b [u; rate; force] (``interval_maps``), the products by
+        ``ndarray.dot``: the same BLAS dgemv as ``@``, to the bit, at a third of its call cost."""
         if self._integrated:
             model, push = self.model, force_input_matrix(self.model.params) @ force
             return integrate_interval(
                 lambda x, u_now: model.a @ x + model.b @ u_now + push, self.law, model.ts, state, u, rate
             )
-        return self._a @ state + self._b @ np.concatenate([u, rate, force])
+        held = self._held
+        held[:N_INPUTS] = u
+        if len(rate):  # (assigning an empty slice costs as much as a full one)
+            held[self._rates] = rate
+        held[self._forces] = force
+        return self._a.dot(state, self._a_state) + self._b.dot(held, self._b_held)
 
     def kick(self, x: np.ndarray, rotor_impulse: np.ndarray | None, world_impulse: np.ndarray) -> None:
         """Apply rotor impulses (4,) N s through B and a world-frame impulse (3,) N s, in place."""
