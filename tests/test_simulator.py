@@ -5,7 +5,9 @@ import warnings
 import numpy as np
 import pytest
 
-from quadstudy.run.simulate import divergence_check, simulate
+from quadstudy.run.simulate import case_models, divergence_check, simulate
+from quadstudy.signals.disturbances import sampled_forces
+from quadstudy.vehicle.plants import make_plant
 
 
 def test_noise_is_seeded_and_only_on_the_named_states(make_case):
@@ -58,6 +60,30 @@ def test_an_impulse_changes_velocity_by_impulse_over_mass(make_case):
     )
     # the PID does not act on y: between samples the velocity stays at J / m
     assert trajectory.state[-1, 7] == np.float64(0.5 / 2.0)
+
+
+@pytest.mark.parametrize("plant_kind", ["linear", "nonlinear"])
+def test_skipping_the_zero_kicks_changes_no_bit(make_case, plant_kind):
+    """The loop kicks only at step 0 and where an impulse acts (``kick_steps``): its states equal,
+    bit for bit, those of the plant kicked at every step, from -0.0 initial velocities (which a zero
+    kick turns into +0.0) through an impulse at t = 0.4 s."""
+    kick = [{"kind": "impulse", "time": 0.4, "direction": [0.0, 1.0, 1.0], "magnitude": 0.5}]
+    case = make_case(
+        parameters={"mass": 2.0},
+        plant=plant_kind,
+        duration=1.0,
+        initial_state={"x": -0.0, "phi": -0.0, "xdot": -0.0, "ydot": -0.0, "zdot": -0.0},
+        controller={"kind": "mpc"},
+        disturbances=kick,
+    )
+    trajectory = simulate(case)
+    model, _ = case_models(case)
+    forces, impulses = sampled_forces(case.disturbances, trajectory.time, 2.0 * model.params.gravity)
+    plant, x = make_plant(case.plant, model, None), np.array(case.initial_vector())
+    for k in range(case.samples):
+        assert trajectory.state[k].tobytes() == x.tobytes(), k
+        plant.kick(x, None, impulses[k])
+        x = plant.advance(x, trajectory.input[k], np.zeros(0), forces[k])
 
 
 def test_divergence_stops_the_case_at_the_last_good_sample(make_case):

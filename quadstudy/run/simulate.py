@@ -60,6 +60,7 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     controller.start(controller_model, case.reference, times, log, x0)
     plant = make_plant(case.plant, plant_model, controller.law)
     law = controller.law
+    kicks = kick_steps(impulses)
 
     states, inputs = np.zeros((samples, N_STATES)), np.zeros((samples, N_INPUTS))
     solve_time = np.zeros(samples)
@@ -85,7 +86,8 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
         solve_time[k] = (clock.perf_counter_ns() - started - action.setup_ns) * 1e-3
         if action.setup_ns:
             action.setup_ns = 0
-        plant.kick(x, action.impulse, impulses[k])
+        if kicks[k] or action.impulse is not None:
+            plant.kick(x, action.impulse, impulses[k])
         inputs[k] = action.u if law is None else law.input(action.u, x, augmented[N_STATES:])
         if law is not None and law.bound is not None:  # the plant clips inside the interval: count it at t_k
             log.active_constraints[k] = law.rotors_at_bound(inputs[k])
@@ -117,6 +119,17 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
         )
     trajectory.solver_settings = controller.solver_settings
     return trajectory
+
+
+def kick_steps(impulses: np.ndarray) -> list[bool]:
+    """Whether the loop kicks the plant at step k (K,), for world impulses (K, 3) N s: at step 0 and
+    where the impulse is not zero. A zero impulse changes no velocity but a -0.0 (into +0.0), which
+    only the initial state can hold: the plants' next velocities are sums, -0.0 only if every term
+    is, which products summed from +0.0 (BLAS, numpy) never are, nor an integrator's x + h k of an x
+    that is not -0.0 (rotorpy's kick does nothing). So the kicks skipped change no bit."""
+    kicks = impulses.any(axis=1)
+    kicks[:1] = True
+    return kicks.tolist()  # (a list's item costs less to read than an array's)
 
 
 def _error_is_finite(trajectory: Trajectory) -> bool:
