@@ -75,32 +75,35 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     bad = diverged(x0)
     if bad:  # the start is already past the limit: nothing to simulate
         reached, status, message = 0, "diverged", f"diverged at t = 0 s: the initial state has {bad}"
+    step, kick, advance, now = controller.step, plant.kick, plant.advance, clock.perf_counter_ns
+    counts_bound = law is not None and law.bound is not None
+    last = samples - 1
     for k in range(samples if not bad else 0):
         x = augmented[:N_STATES]
         states[k] = x
         seen = x if noise is None else x + noise[k]
         if measured is not None:
             measured[k] = seen
-        started = clock.perf_counter_ns()
-        action = controller.step(k, seen)
-        solve_time[k] = (clock.perf_counter_ns() - started - action.setup_ns) * 1e-3
+        started = now()
+        action = step(k, seen)
+        solve_time[k] = (now() - started - action.setup_ns) * 1e-3
         if action.setup_ns:
             action.setup_ns = 0
         if kicks[k] or action.impulse is not None:
-            plant.kick(x, action.impulse, impulses[k])
+            kick(x, action.impulse, impulses[k])
         inputs[k] = action.u if law is None else law.input(action.u, x, augmented[N_STATES:])
-        if law is not None and law.bound is not None:  # the plant clips inside the interval: count it at t_k
+        if counts_bound:  # the plant clips inside the interval: count it at t_k
             log.active_constraints[k] = law.rotors_at_bound(inputs[k])
-        if k == samples - 1:
+        if k == last:
             break
-        augmented = plant.advance(
-            augmented, action.u, NO_RATE if action.rate is None else action.rate, forces[k]
-        )
+        augmented = advance(augmented, action.u, NO_RATE if action.rate is None else action.rate, forces[k])
         bad = diverged(augmented[:N_STATES])
         if bad:
             reached, status = k + 1, "diverged"
             message = f"diverged at t = {_seconds(times[k + 1])} s: {bad}"
             break
+        if position_limit is None:  # (no call for a case without a tracking limit)
+            continue
         error = _lost(augmented[:3], reference_positions[k + 1], position_limit)
         if error and within:
             reached, status = k + 1, "lost"
