@@ -4,9 +4,10 @@ import warnings
 
 import numpy as np
 import pytest
+from pydantic import TypeAdapter
 
 from quadstudy.run.simulate import case_models, divergence_check, simulate
-from quadstudy.signals.disturbances import sampled_forces
+from quadstudy.signals.disturbances import AXIS_VECTORS, Disturbance, sampled_forces
 from quadstudy.vehicle.plants import make_plant
 
 
@@ -60,6 +61,38 @@ def test_an_impulse_changes_velocity_by_impulse_over_mass(make_case):
     )
     # the PID does not act on y: between samples the velocity stays at J / m
     assert trajectory.state[-1, 7] == np.float64(0.5 / 2.0)
+
+
+def test_sampled_forces_are_the_plain_sums_of_every_disturbance_to_the_bit():
+    """``sampled_forces`` adds only the forces' forces and the impulses' impulses, each by cheaper
+    calls: the bits (signed zeros included) of zeros plus every disturbance's np.outer(profile,
+    unit direction / np.linalg.norm * magnitude) and np.outer(hit, ...), for all four kinds, negative
+    directions, two impulses at one sample and one after the last."""
+    adapter = TypeAdapter(list[Disturbance])
+    disturbances = adapter.validate_python(
+        [
+            {"kind": "pulse", "start": 0.4, "end": 1.0, "direction": [-0.3, 0.2, -0.9], "magnitude": 1.7},
+            {"kind": "step", "start": 0.6, "direction": "z", "magnitude": -0.05, "units": "weight"},
+            {"kind": "sine", "frequency": 1.3, "phase": 0.4, "direction": [0.1, -1.0, 0.3], "magnitude": 0.9},
+            {"kind": "impulse", "time": 0.8, "direction": [-0.5, 0.25, -1.0], "magnitude": 0.3},
+            {"kind": "impulse", "time": 0.79, "direction": "y", "magnitude": 0.1, "units": "weight"},
+            {"kind": "impulse", "time": 9.0, "direction": "x", "magnitude": 1.0},
+        ]
+    )
+    t, weight = 0.2 * np.arange(11), 2.0 * 9.81
+    forces, impulses = np.zeros((11, 3)), np.zeros((11, 3))
+    for disturbance in disturbances:
+        direction = np.asarray(AXIS_VECTORS.get(disturbance.direction, disturbance.direction))
+        scale = disturbance.magnitude * (weight if disturbance.units == "weight" else 1.0)
+        vector = scale * direction / np.linalg.norm(direction)
+        hit = np.zeros(11)
+        if disturbance.kind == "impulse" and disturbance.time <= t[-1]:
+            hit[np.searchsorted(t, disturbance.time - 1e-9)] = 1.0
+        forces += np.outer(disturbance.profile(t), vector)
+        impulses += np.outer(hit, vector)
+    sampled = sampled_forces(disturbances, t, weight)
+    assert sampled[0].tobytes() == forces.tobytes() and sampled[1].tobytes() == impulses.tobytes()
+    assert np.flatnonzero(impulses.any(axis=1)).tolist() == [4]  # both at 0.8 s, none past the end
 
 
 @pytest.mark.parametrize("plant_kind", ["linear", "nonlinear"])

@@ -7,6 +7,7 @@ sees either. Magnitudes are in newtons, or in multiples of the weight m g with `
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 import numpy as np
@@ -47,7 +48,7 @@ class _Force(BaseModel):
             AXIS_VECTORS[self.direction] if isinstance(self.direction, str) else self.direction
         )
         scale = self.magnitude * (weight if self.units == "weight" else 1.0)
-        return scale * direction / np.linalg.norm(direction)
+        return scale * direction / math.sqrt(direction.dot(direction))  # np.linalg.norm's, without its checks
 
     def profile(self, t: np.ndarray) -> np.ndarray:
         """Scalar shape over time (n,); the force is profile * vector."""
@@ -55,7 +56,7 @@ class _Force(BaseModel):
 
     def force(self, t: np.ndarray, weight: float) -> np.ndarray:
         """Force held over each sample interval (n, 3), N."""
-        return np.outer(self.profile(t), self.vector(weight))
+        return self.profile(t)[:, None] * self.vector(weight)  # (np.outer's products, without its calls)
 
     def impulse(self, t: np.ndarray, weight: float) -> np.ndarray:
         """Impulse applied at each sample (n, 3), N s (zero for forces)."""
@@ -111,11 +112,11 @@ class ImpulseForce(_Force):
         return np.zeros(len(t))
 
     def impulse(self, t, weight):
-        hit = np.zeros(len(t))
+        impulse = np.zeros((len(t), 3))
         at = np.searchsorted(t, self.time - TIME_SLACK)
         if at < len(t):
-            hit[at] = 1.0
-        return np.outer(hit, self.vector(weight))
+            impulse[at] = self.vector(weight)
+        return impulse
 
 
 Disturbance = Annotated[PulseForce | StepForce | SineForce | ImpulseForce, Field(discriminator="kind")]
@@ -138,9 +139,13 @@ class MeasurementNoise(BaseModel):
 
 
 def sampled_forces(disturbances, t: np.ndarray, weight: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sum of all disturbances at the sample times: (forces (n, 3) N, impulses (n, 3) N s)."""
+    """Sum of all disturbances at the sample times: (forces (n, 3) N, impulses (n, 3) N s). An
+    impulse's force is zero, as is a force's impulse: they are not added (adding a zero, of either
+    sign, changes no bit of sums from +0.0)."""
     forces, impulses = np.zeros((len(t), 3)), np.zeros((len(t), 3))
     for disturbance in disturbances:
-        forces += disturbance.force(t, weight)
-        impulses += disturbance.impulse(t, weight)
+        if isinstance(disturbance, ImpulseForce):
+            impulses += disturbance.impulse(t, weight)
+        else:
+            forces += disturbance.force(t, weight)
     return forces, impulses
