@@ -1,12 +1,15 @@
 """The closed loop: seeded measurement noise, disturbance injection, divergence detection."""
 
+import math
+import sys
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from pydantic import TypeAdapter
 
-from quadstudy.run.simulate import case_models, divergence_check, simulate
+from quadstudy.run.simulate import _error_is_finite, case_models, divergence_check, simulate
 from quadstudy.signals.disturbances import AXIS_VECTORS, Disturbance, sampled_forces
 from quadstudy.vehicle.plants import make_plant
 
@@ -154,6 +157,29 @@ def test_a_state_diverges_exactly_when_an_entry_is_past_the_limit_or_not_finite(
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             assert (check(state) != "") == beyond, state
+
+
+@pytest.mark.parametrize("limit", [1.0, 1e4, 1e150, 1e300])
+def test_the_tracking_error_bound_decides_as_the_squared_errors_do(make_case, limit):
+    """``_error_is_finite`` of a trajectory within its divergence limit (status ok) answers as the
+    squares of its errors do: errors around the square root of the largest float (one ulp apart),
+    states at the limit of either sign, references infinite or NaN; and it warns of nothing."""
+    trajectory = simulate(make_case(reference={"kind": "hover"}, duration=1.0, controller={"kind": "pid"}))
+    rng = np.random.default_rng(5)
+    root = math.sqrt(sys.float_info.max)
+    edges = [root - limit, root, root + limit, 2 * root, 1e308, np.inf, np.nan]
+    for value in [0.0, 1.0, *edges, *(np.nextafter(edge, np.inf) for edge in edges[:3])]:
+        for sign in (1.0, -1.0):
+            state = rng.uniform(-limit, limit, trajectory.state.shape)
+            state[2, :6] = -sign * limit
+            reference = rng.uniform(-1.0, 1.0, trajectory.reference.shape)
+            reference[2, :] = sign * value
+            case = replace(trajectory, state=state, reference=reference)
+            with np.errstate(all="ignore"):
+                expected = bool(np.isfinite(np.square(case.outputs - reference)).all())
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")
+                assert _error_is_finite(case, limit) == expected, (value, sign)
 
 
 class _Clock:

@@ -114,7 +114,7 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
     trajectory = _trajectory(
         times, states, inputs, forces, measured, log, solve_time, reference, reached, status, message
     )
-    if status == "ok" and not _error_is_finite(trajectory):  # an RMSE of inf is no result
+    if status == "ok" and not _error_is_finite(trajectory, divergence_limit):  # an RMSE of inf is no result
         trajectory.status = "failed"
         trajectory.message = (
             "the tracking error overflows (its square is not a finite float): the reference is "
@@ -135,8 +135,14 @@ def kick_steps(impulses: np.ndarray) -> list[bool]:
     return kicks.tolist()  # (a list's item costs less to read than an array's)
 
 
-def _error_is_finite(trajectory: Trajectory) -> bool:
-    """Whether the squared tracking error of every sample is a finite float (what the RMSE needs)."""
+def _error_is_finite(trajectory: Trajectory, divergence_limit: float) -> bool:
+    """Whether the squared tracking error of every sample is a finite float (what the RMSE needs), for
+    a trajectory whose states are all within ``divergence_limit`` (status ok). Each error is then at
+    most the limit plus the reference's peak (rounding is monotone): when the square of that bound is
+    finite, so are the errors' (one reduction instead of five calls under ``np.errstate``)."""
+    bound = divergence_limit + float(np.abs(trajectory.reference).max())
+    if bound * bound < math.inf:  # (Python floats overflow to inf without a warning; NaN fails)
+        return True
     with np.errstate(all="ignore"):
         return bool(np.isfinite(np.square(trajectory.outputs - trajectory.reference)).all())
 
