@@ -194,7 +194,8 @@ class MPCController(Controller):
         for k in taken:
             if record.variables[k] is not None:
                 log.cost[k], log.active_constraints[k] = self._qp_step_value(k), self._count_active(k)
-        shortcut = [k for k in taken if not log.qp_solved[k]]
+        qp_solved = log.qp_solved.tolist()
+        shortcut = _step_index([k for k in taken if not qp_solved[k]])
         values = record.states[shortcut] @ qp.value_x.T + maps.value_offsets[shortcut]
         log.cost[shortcut] = np.einsum("ij,ij->i", values, values)
         last = len(taken) - 1  # the steps 0..last were taken (the simulator runs them in order)
@@ -221,6 +222,15 @@ class MPCController(Controller):
         if qp.box_bound is not None:
             rows = np.concatenate([rows, np.abs(z) / qp.box_bound])
         return int(np.count_nonzero(rows >= self.maps.thresholds))
+
+
+def _step_index(steps: list[int]) -> slice | np.ndarray:
+    """Increasing step numbers as an index of the case's (K, ...) arrays: a slice when they are
+    0..n-1 (every step a shortcut, the usual case: views, not copies; the same values), else an
+    array (numpy converts a list at every use)."""
+    if steps and steps[-1] == len(steps) - 1:
+        return slice(0, len(steps))
+    return np.array(steps, dtype=np.intp)
 
 
 def _with_setup_reported(solve: BoundSolve, backend, action: ControlAction) -> BoundSolve:
