@@ -100,6 +100,23 @@ def test_value_function_is_the_cost_of_the_plan(make_case, bounds, through_qp):
     np.testing.assert_allclose(u0, plan[0])
 
 
+@pytest.mark.parametrize("reference", [{"kind": "hover", "position": [0.1, 0.0, 0.2]}, {"kind": "path3d"}])
+def test_finish_values_the_shortcut_steps_as_their_plain_evaluation(make_case, reference):
+    """V*(k) of the shortcut steps, all of them (the hover) or those between QP steps (the path), as
+    ``finish`` evaluates them (over a slice or an index array) equals, bit for bit, the plain
+    evaluation over the list of those steps."""
+    case = make_case(
+        parameters={"mass": 2.0}, reference=reference, controller={"kind": "mpc", "horizon": 6}, duration=6.0
+    )
+    controller = case.controller.build()
+    trajectory = simulate(case, controller)
+    shortcut = [k for k in range(case.samples) if not trajectory.qp_solved[k]]
+    assert len(shortcut) == case.samples if reference["kind"] == "hover" else 0 < len(shortcut) < case.samples
+    qp, maps, states = controller.qp, controller.maps, controller.record.states
+    values = states[shortcut] @ qp.value_x.T + maps.value_offsets[shortcut]
+    assert trajectory.cost[shortcut].tobytes() == np.einsum("ij,ij->i", values, values).tobytes()
+
+
 @pytest.mark.parametrize("backend", available_backends())
 def test_constraints_hold_on_every_logged_step(make_case, backend):
     bound = [0.08, 0.08, np.pi]
