@@ -27,6 +27,27 @@ def numeric_velocity(ref, t, step=1e-6):
     return (ref.outputs(t + step) - ref.outputs(t - step))[:, :3] / (2 * step)
 
 
+@pytest.mark.parametrize(
+    "spec",
+    [
+        {"kind": "hover", "position": [-0.0, 1.5, -2.25], "psi": -0.0},
+        {"kind": "step", "initial": [-0.0, 0.5, 1e300, -3.0], "axis": "psi", "value": -0.0, "time": 5.0},
+        {"kind": "chirp", "initial": [-0.0, 0.5, -7.0, 1.0], "axis": "z"},
+    ],
+)
+def test_a_held_output_repeats_its_point_to_the_bit(make_case, spec):
+    """The outputs a reference holds (hover's point, a step's and a chirp's ``initial``) are the rows
+    np.tile gives, -0.0 kept, at every sample before a step."""
+    ref = reference(make_case, **spec)
+    point = [*ref.position, ref.psi] if spec["kind"] == "hover" else list(ref.initial)
+    held = [0, 1, 3] if spec["kind"] == "chirp" else [0, 1, 2, 3]
+    outputs = ref.outputs(T)
+    assert outputs.dtype == np.float64 and outputs.shape == (len(T), 4)
+    before = T < 5.0 if spec["kind"] == "step" else slice(None)
+    expected = np.tile(point, (len(T), 1))
+    assert outputs[before][:, held].tobytes() == expected[before][:, held].tobytes()
+
+
 def test_circle_is_the_circle_about_its_centre(make_case):
     ref = reference(make_case, kind="circle", radius=2.0, rate=0.5, centre=[1.0, -1.0, 3.0], climb_rate=0.1)
     out, vel = ref.outputs(T), ref.velocities(T)

@@ -61,7 +61,7 @@ class HoverReference(_Reference):
     psi: float = Field(0.0, description="heading held (rad)")
 
     def outputs(self, t):
-        return np.tile([*self.position, self.psi], (len(t), 1))
+        return np.full((len(t), 4), [*self.position, self.psi])  # (np.tile costs 4x as much)
 
 
 class StepReference(_Reference):
@@ -74,7 +74,7 @@ class StepReference(_Reference):
     initial: Point = Field((0.0, 0.0, 0.0, 0.0), description="(x, y, z, psi) before the step (m, rad)")
 
     def outputs(self, t):
-        out = np.tile(self.initial, (len(t), 1))
+        out = np.full((len(t), 4), self.initial)
         out[at_or_after(t, self.time), AXES[self.axis]] = self.value
         return out
 
@@ -91,7 +91,7 @@ class ChirpReference(_Reference):
     initial: Point = Field((0.0, 0.0, 0.0, 0.0), description="(x, y, z, psi) of the other outputs (m, rad)")
 
     def outputs(self, t):
-        out = np.tile(self.initial, (len(t), 1))
+        out = np.full((len(t), 4), self.initial)
         out[:, AXES[self.axis]] = self.offset + self.amplitude * np.sin(self.rate * np.square(t))
         return out
 
