@@ -78,7 +78,7 @@ def interval_maps(model: LinearModel, law: ContinuousLaw | None) -> tuple[np.nda
     A_d (12, 12) and [B_d E_d] (12, 7) of the model, or with a linear ContinuousLaw the exact ZOH of
     the closed loop, (12 + nc, 12 + nc) and (12 + nc, 4 + nc + 3)."""
     if law is None or not law.linear:
-        return model.ad, np.hstack([model.bd, model.ed])
+        return model.ad, np.concatenate((model.bd, model.ed), axis=1)  # (np.hstack's, without its calls)
     nc = law.rate_x.shape[0]
     a = np.block([[model.a + model.b @ law.gain_x, model.b @ law.gain_c], [law.rate_x, np.zeros((nc, nc))]])
     e = np.vstack([force_input_matrix(model.params), np.zeros((nc, 3))])
