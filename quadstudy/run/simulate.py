@@ -29,10 +29,11 @@ _SURELY_WITHIN = 1.0 - 1e-12
 
 def case_models(case: CaseSpec) -> tuple[LinearModel, LinearModel]:
     """(plant model, controller model) at hover: the case's resolved vehicle and model vehicle."""
-    plant_model = LinearModel.at_hover(case.vehicle, case.sample_time)
-    if case.model_vehicle == case.vehicle:
+    vehicle, model_vehicle = case.vehicle, case.model_vehicle
+    plant_model = LinearModel.at_hover(vehicle, case.sample_time)
+    if model_vehicle is vehicle or model_vehicle == vehicle:  # (usually one object; pydantic's == is slow)
         return plant_model, plant_model
-    return plant_model, LinearModel.at_hover(case.model_vehicle, case.sample_time)
+    return plant_model, LinearModel.at_hover(model_vehicle, case.sample_time)
 
 
 def measurement_noise(case: CaseSpec, samples: int) -> np.ndarray | None:
@@ -77,9 +78,8 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
         reached, status, message = 0, "diverged", f"diverged at t = 0 s: the initial state has {bad}"
     step, kick, advance, now = controller.step, plant.kick, plant.advance, clock.perf_counter_ns
     counts_bound = law is not None and law.bound is not None
-    last = samples - 1
+    last, x = samples - 1, augmented[:N_STATES]
     for k in range(samples if not bad else 0):
-        x = augmented[:N_STATES]
         states[k] = x
         seen = x if noise is None else x + noise[k]
         if measured is not None:
@@ -97,14 +97,15 @@ def simulate(case: CaseSpec, controller: Controller | None = None) -> Trajectory
         if k == last:
             break
         augmented = advance(augmented, action.u, NO_RATE if action.rate is None else action.rate, forces[k])
-        bad = diverged(augmented[:N_STATES])
+        x = augmented[:N_STATES]
+        bad = diverged(x)
         if bad:
             reached, status = k + 1, "diverged"
             message = f"diverged at t = {_seconds(times[k + 1])} s: {bad}"
             break
         if position_limit is None:  # (no call for a case without a tracking limit)
             continue
-        error = _lost(augmented[:3], reference_positions[k + 1], position_limit)
+        error = _lost(x[:3], reference_positions[k + 1], position_limit)
         if error and within:
             reached, status = k + 1, "lost"
             message = f"lost at t = {_seconds(times[k + 1])} s: {error}"
