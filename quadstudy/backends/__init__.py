@@ -36,14 +36,23 @@ def available_backends() -> list[str]:
     return [name for name, (_, _, package, _) in REGISTRY.items() if importlib.util.find_spec(package)]
 
 
+#: The backend classes found so far, by name: every case asks for its own (a package search and an
+#: import call, ~5 us).
+LOADED: dict[str, type[Backend]] = {}
+
+
 def backend_class(name: str) -> type[Backend]:
     """The backend class registered as ``name``; a clear error for unknown or uninstalled ones."""
+    loaded = LOADED.get(name)
+    if loaded is not None:
+        return loaded
     if name not in REGISTRY:
         raise BackendError(f"unknown backend {name!r}; registered: {', '.join(REGISTRY)}")
     module_name, class_name, package, install = REGISTRY[name]
     if importlib.util.find_spec(package) is None:
         raise BackendError(f"backend {name!r} needs the package {package!r}: {install}")
-    return getattr(importlib.import_module(module_name), class_name)
+    LOADED[name] = found = getattr(importlib.import_module(module_name), class_name)
+    return found
 
 
 def make_backend(name: str, structure: QPStructure, settings: dict | None = None) -> Backend:
