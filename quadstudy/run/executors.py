@@ -8,11 +8,16 @@ results are consumed (written) as they come.
 
 - ``inline``: one item after the other in this process (``--jobs 1``), BLAS on one thread meanwhile
   (``single_threaded_blas``).
-- ``processes``: a ``concurrent.futures.ProcessPoolExecutor`` of ``jobs`` spawned workers (spawn: no
-  solver state or threads are inherited through fork; each worker builds its own solver objects),
-  sent up to ``MAX_CHUNK`` items per task (the window counts tasks). A spawned worker spends most
-  of a second importing; ``start_workers`` spawns them ahead, so that this start-up overlaps what
-  this process does meanwhile (reading the study), and ``processes`` takes them over.
+- ``processes``: a ``concurrent.futures.ProcessPoolExecutor`` of ``jobs`` workers, sent up to
+  ``MAX_CHUNK`` items per task (the window counts tasks). On Linux, a pool made while this process
+  runs one thread only (the CLI, before its first case) forks its workers: they start with what this
+  process has imported (Python, numpy, pydantic and quadstudy's modules: most of a second of CPU
+  each, which spawned workers spend importing them again). Otherwise (other systems, or threads that
+  could hold a lock across the fork: an API user's, this process's own once a run is going, as when
+  a pool is replaced) they are spawned. Either way no solver state is inherited: this process solves
+  no QP before its workers start, and each worker builds its own solver objects. ``start_workers``
+  starts them ahead, so that their start-up overlaps what this process does meanwhile (reading the
+  study), and ``processes`` takes them over.
   Workers run BLAS on one thread (unless the environment says otherwise): the matrices are small,
   and several processes each spinning a BLAS thread pool on the same cores run slower than one
   process (docs/measurements.md, "Threads").
@@ -33,6 +38,7 @@ import multiprocessing
 import os
 import pickle
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -95,12 +101,19 @@ def inline(function: Callable, items: list) -> Iterator[tuple[int, Any]]:
 
 
 def _start_worker() -> None:
-    """Worker initializer, before the worker imports numpy (this module imports nothing heavy): BLAS
-    on one thread; Ctrl-C ignored (it reaches the whole process group, and the main process stops
-    the workers itself, without a traceback from each); and a watch that ends the worker when the
-    main process is gone (``kill -9``), instead of leaving it computing for nobody."""
+    """Worker initializer: BLAS on one thread (the variables, read by the libraries a spawned worker
+    loads, this module importing nothing heavy; threadpoolctl for those a forked one has loaded),
+    unless the environment sets a thread count; Ctrl-C ignored (it reaches the whole process group,
+    and the main process stops the workers itself, without a traceback from each); and a watch that
+    ends the worker when the main process is gone (``kill -9``), instead of leaving it computing for
+    nobody."""
+    threads_chosen = any(name in os.environ for name in SINGLE_THREAD_VARIABLES)
     for name in SINGLE_THREAD_VARIABLES:
         os.environ.setdefault(name, "1")
+    if "numpy" in sys.modules and not threads_chosen:  # forked: its BLAS was loaded before the variables
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(limits=1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True, name="parent-watch").start()
 
@@ -160,9 +173,13 @@ def _started_pool(jobs: int) -> ProcessPoolExecutor | None:
 
 
 def _new_pool(jobs: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(
-        max_workers=jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_start_worker
-    )
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=_start_method(), initializer=_start_worker)
+
+
+def _start_method() -> multiprocessing.context.BaseContext:
+    """fork on Linux while this process runs a single thread (see the module docstring), else spawn."""
+    forks = sys.platform == "linux" and threading.active_count() == 1
+    return multiprocessing.get_context("fork" if forks else "spawn")
 
 
 def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int, Any]]:
