@@ -29,3 +29,18 @@ def own_pid(_item=None) -> int:
     """The worker's process id (a warm-up, or an item)."""
     time.sleep(0.01)
     return os.getpid()
+
+
+def worker_setup(_item=None) -> tuple[bool, bool, list[int]]:
+    """In the worker: whether SIGTERM has its default action and SIGINT is ignored, and the thread
+    counts of its loaded BLAS libraries (threadpoolctl)."""
+    import signal
+
+    from threadpoolctl import threadpool_info
+
+    blas = [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
+    return (
+        signal.getsignal(signal.SIGTERM) is signal.SIG_DFL,
+        signal.getsignal(signal.SIGINT) is signal.SIG_IGN,
+        blas,
+    )

@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -18,7 +19,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from crashing import double_or_die, double_or_raise_unpicklable, own_pid
+from crashing import double_or_die, double_or_raise_unpicklable, own_pid, worker_setup
 from typer.testing import CliRunner
 
 from quadstudy.analysis.summary import TIMING_COLUMNS
@@ -289,6 +290,42 @@ def test_a_pool_that_breaks_between_submissions_loses_no_unsent_item(monkeypatch
     monkeypatch.setattr(ProcessPoolExecutor, "submit", submit_breaking_once)
     results = dict(executors.processes(abs, [-i for i in range(8)], jobs=1))
     assert results == {i: i for i in range(8)}
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="workers fork on Linux only")
+def test_workers_fork_while_this_process_runs_one_thread_and_spawn_beside_another(monkeypatch):
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    assert executors._start_method().get_start_method() == "fork"
+    monkeypatch.undo()
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert executors._start_method().get_start_method() == "spawn"
+    finally:
+        stop.set()
+        other.join()
+
+
+@pytest.mark.parametrize("method", ["fork", "spawn"] if sys.platform == "linux" else ["spawn"])
+@pytest.mark.parametrize("environment", [{}, {"OMP_NUM_THREADS": "2"}])
+def test_workers_start_alike_forked_or_spawned(monkeypatch, method, environment):
+    """Whichever way a worker starts: SIGTERM's default action (a forked one inherits the run's
+    handler, which raises ``Terminated``), SIGINT ignored, and its BLAS on one thread unless
+    OPENBLAS_NUM_THREADS says otherwise (another library's variable does not count)."""
+    import multiprocessing
+
+    for name, value in environment.items():
+        monkeypatch.setenv(name, value)
+    monkeypatch.setattr(executors, "_start_method", lambda: multiprocessing.get_context(method))
+    previous = signal.signal(signal.SIGTERM, lambda *_: None)
+    try:
+        results = dict(executors.processes(worker_setup, [0, 1], jobs=2))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    for default_term, ignores_interrupts, blas_threads in results.values():
+        assert default_term and ignores_interrupts
+        assert set(blas_threads) <= {1}
 
 
 def test_workers_started_ahead_run_the_items_and_unused_ones_are_ended():

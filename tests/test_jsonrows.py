@@ -82,6 +82,41 @@ def test_no_rows_give_no_messages():
     assert both_fills((b"[%s]",), np.zeros((0, 1), dtype=np.int64), table) == []
 
 
+@pytest.mark.parametrize(
+    "templates, part, index",
+    [
+        ((b"[%s]",), b"[1,2]", np.zeros((2, 2), dtype=np.int64)),  # more columns than slots
+        ((b"[%s]",), b"[", np.zeros((1, 1), dtype=np.int64)),  # not an array
+        ((b"[%s]",), b"[1,,2]", np.zeros((1, 1), dtype=np.int64)),  # an empty token
+        ((b"[%s]",), b"[", np.zeros((0, 1), dtype=np.int64)),  # refused with no rows too
+    ],
+)
+def test_both_fills_refuse_the_same(templates, part, index):
+    table = TokenTable()
+    table.parts.append(part)
+    with pytest.raises(ValueError):
+        python_fill(templates, index, table)
+    if compiled_fill is not None:
+        with pytest.raises(ValueError):
+            fill(templates, index, table)
+
+
+def test_no_templates_give_no_messages():
+    table = TokenTable()
+    assert both_fills((), np.zeros((3, 0), dtype=np.int64), table) == []
+
+
+@needs_compiled
+def test_a_message_count_beyond_a_list_is_refused():
+    """rows * templates would wrap around (an index of 2**62 rows of no slots, which numpy cannot
+    make but a buffer can): refused, not written past the end of a short list."""
+    import ctypes
+
+    index = memoryview((ctypes.c_int64 * 0 * 2**62)())
+    with pytest.raises(ValueError, match="too many messages"):
+        compiled_fill(((b"{}",),) * 4, (), index)
+
+
 @pytest.mark.parametrize("bad", [-1, 3])
 def test_an_index_beyond_the_tokens_is_refused(bad):
     table = TokenTable()

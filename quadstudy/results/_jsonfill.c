@@ -16,18 +16,20 @@
 #include <stdint.h>
 #include <string.h>
 
-/* A C-contiguous 2-D buffer of 8-byte signed integers. */
+/* A C-contiguous, aligned 2-D buffer of this machine's 8-byte signed integers. */
 static int int64_matrix(PyObject *object, Py_buffer *view, const char *name) {
     if (PyObject_GetBuffer(object, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
         return -1;
     }
+    const int little_endian = *(const unsigned char *)&(const int){1} == 1;
     const char *format = view->format;
-    if (*format == '<' || *format == '=' || *format == '@') {
+    if (*format == '=' || *format == '@' || (*format == '<' && little_endian)) {
         format++;
     }
     int integer = (*format == 'q' || *format == 'l') && format[1] == '\0' && view->itemsize == 8;
-    if (!integer || view->ndim != 2) {
-        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous 2-D int64 array", name);
+    int aligned = (uintptr_t)view->buf % sizeof(int64_t) == 0;
+    if (!integer || !aligned || view->ndim != 2) {
+        PyErr_Format(PyExc_ValueError, "%s must be an aligned, C-contiguous 2-D int64 array", name);
         PyBuffer_Release(view);
         return -1;
     }
@@ -202,6 +204,10 @@ static PyObject *message(const Templates *t, Py_ssize_t template, const int64_t 
 static PyObject *messages(const Templates *t, const Token *tokens, Py_ssize_t count, const Py_buffer *index) {
     Py_ssize_t rows = index->shape[0];
     const int64_t *slots = index->buf;
+    if (t->templates != 0 && rows > PY_SSIZE_T_MAX / t->templates) {
+        PyErr_SetString(PyExc_ValueError, "too many messages");
+        return NULL;
+    }
     PyObject *out = PyList_New(rows * t->templates);
     if (out == NULL) {
         return NULL;

@@ -61,6 +61,8 @@ class TokenTable:
         for part in self.parts:
             if isinstance(part, tuple):
                 tokens += part
+            elif not (len(part) >= 2 and part.startswith(b"[") and part.endswith(b"]")):
+                raise ValueError("a part of numbers must be a JSON array")
             elif len(part) > 2:  # b"[]" holds none
                 numbers = part[1:-1].split(b",")
                 if b"" in numbers:
@@ -99,7 +101,10 @@ def fill(templates: tuple[bytes, ...], index: np.ndarray, table: TokenTable) -> 
 def python_fill(templates: tuple[bytes, ...], index: np.ndarray, table: TokenTable) -> list[bytes]:
     """``fill`` in one ``bytes %`` (``compiled_fill``'s bytes, for installs without it)."""
     rows, tokens = len(index), table.tokens()
-    if rows == 0:
+    slots = sum(len(pieces) - 1 for pieces in template_pieces(templates))
+    if index.ndim != 2 or index.shape[1] != slots:
+        raise ValueError(f"index has {index.shape[1:]} columns, the templates {slots} slots")
+    if rows == 0 or not templates:
         return []
     if index.size and not 0 <= index.min() <= index.max() < len(tokens):
         raise ValueError(f"a token index is not one of the {len(tokens)} tokens")

@@ -104,18 +104,37 @@ def _start_worker() -> None:
     """Worker initializer: BLAS on one thread (the variables, read by the libraries a spawned worker
     loads, this module importing nothing heavy; threadpoolctl for those a forked one has loaded),
     unless the environment sets a thread count; Ctrl-C ignored (it reaches the whole process group,
-    and the main process stops the workers itself, without a traceback from each); and a watch that
+    and the main process stops the workers itself, without a traceback from each); SIGTERM's default
+    action (a forked worker inherits the run's handler, which raises); and a watch that
     ends the worker when the main process is gone (``kill -9``), instead of leaving it computing for
     nobody."""
-    threads_chosen = any(name in os.environ for name in SINGLE_THREAD_VARIABLES)
+    chosen = {name for name in SINGLE_THREAD_VARIABLES if name in os.environ}
     for name in SINGLE_THREAD_VARIABLES:
         os.environ.setdefault(name, "1")
-    if "numpy" in sys.modules and not threads_chosen:  # forked: its BLAS was loaded before the variables
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(limits=1)
+    if "numpy" in sys.modules:  # forked: the libraries it has loaded read the variables before these
+        _limit_loaded_libraries(chosen)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker's is the run's (``stop.py``)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True, name="parent-watch").start()
+
+
+#: The thread pools threadpoolctl limits in a forked worker, each by the variable a spawned one reads.
+_LIBRARY_VARIABLES = {
+    "openblas": "OPENBLAS_NUM_THREADS",
+    "openmp": "OMP_NUM_THREADS",
+    "mkl": "MKL_NUM_THREADS",
+}
+
+
+def _limit_loaded_libraries(chosen: set[str]) -> None:
+    """One thread for each loaded library whose variable the environment did not set (``chosen``):
+    what a spawned worker's libraries read from the variables ``_start_worker`` sets."""
+    from threadpoolctl import ThreadpoolController
+
+    loaded = ThreadpoolController()
+    for library, name in _LIBRARY_VARIABLES.items():
+        if name not in chosen:
+            loaded.select(internal_api=library).limit(limits=1)
 
 
 def _exit_with_parent(parent: int) -> None:

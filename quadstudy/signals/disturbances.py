@@ -38,7 +38,7 @@ class _Force(BaseModel):
     @field_validator("direction")
     @classmethod
     def _nonzero(cls, value):
-        if not isinstance(value, str) and not any(value):  # every component zero (a NaN is not)
+        if not isinstance(value, str) and np.linalg.norm(value) == 0:
             raise ValueError("direction must be a non-zero vector")
         return value
 
