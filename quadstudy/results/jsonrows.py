@@ -103,7 +103,7 @@ def python_fill(templates: tuple[bytes, ...], index: np.ndarray, table: TokenTab
     rows, tokens = len(index), table.tokens()
     slots = sum(len(pieces) - 1 for pieces in template_pieces(templates))
     if index.ndim != 2 or index.shape[1] != slots:
-        raise ValueError(f"index has {index.shape[1:]} columns, the templates {slots} slots")
+        raise ValueError(f"index has shape {index.shape}, the templates {slots} slots")
     if rows == 0 or not templates:
         return []
     if index.size and not 0 <= index.min() <= index.max() < len(tokens):
