@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import io
+import operator
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -65,7 +66,8 @@ def run_study(
     the QP backend of every MPC case (``run --backend``). resume: reuse the logs in ``out`` of the
     unchanged cases that did not fail. progress: simulated steps so far, on stderr. executor,
     scheduler: as ``run --executor dask --scheduler ADDRESS``. Raises ``StudyError`` for a bad
-    study, ``BackendError`` for an unknown or missing backend, ``ValueError`` for resume without out."""
+    study, ``BackendError`` for an unknown or missing backend, ``ValueError`` for resume without out
+    or jobs that is not a whole number of at least 1."""
     from quadstudy.backends import backend_class
     from quadstudy.run.runner import RunOptions, with_backend
     from quadstudy.run.runner import run_study as run
@@ -77,6 +79,7 @@ def run_study(
         backend_class(backend)  # an unknown or uninstalled backend, before anything runs
     if resume and out is None:
         raise ValueError("resume=True needs out: the folder whose logs it reuses")
+    jobs = _worker_count(jobs)
     options = RunOptions.for_study(
         study, backend=backend, jobs=jobs, executor=executor, scheduler=scheduler, resume=resume
     )
@@ -91,6 +94,17 @@ def run_study(
     )
     cases = {case.id: with_backend(case, backend) for case in study.cases}
     return Results(study, cases, outcomes, folder, logs, options.notes)
+
+
+def _worker_count(jobs: Any) -> int:
+    """``jobs`` as an int of at least 1 (``run --jobs``'s range), else a ValueError saying so."""
+    try:
+        count = operator.index(jobs) if not isinstance(jobs, bool) else None
+    except TypeError:
+        count = None
+    if count is None or count < 1:
+        raise ValueError(f"jobs must be a whole number of worker processes, at least 1; got {jobs!r}")
+    return count
 
 
 def _progress(study: Study) -> Callable[[CaseOutcome], None]:

@@ -152,6 +152,9 @@ def test_table_is_the_reports_table_and_aggregates_seeds():
 def test_run_study_refuses_before_running():
     with pytest.raises(ValueError, match="resume=True needs out"):
         quadstudy.run_study(STUDY, resume=True)
+    for jobs in ("two", 0, 1.5, True):
+        with pytest.raises(ValueError, match=f"jobs must be a whole number .* got {jobs!r}"):
+            quadstudy.run_study(STUDY, jobs=jobs)
     with pytest.raises(BackendError, match="unknown backend 'gurobi'"):
         quadstudy.run_study(STUDY, backend="gurobi")
     with pytest.raises(quadstudy.StudyError, match="did you mean 'gusts'"):
