@@ -117,11 +117,12 @@ def test_jobs_2_gives_the_summary_of_jobs_1(tmp_path):
     assert_logs_complete(two / "batch", summary(one / "batch").case_id)
 
 
-def test_resume_reuses_unchanged_cases_and_reruns_changed_broken_and_failed_ones(tmp_path):
+@pytest.mark.parametrize("jobs", ["1", "2"])  # the logs checked here, or in the workers
+def test_resume_reuses_unchanged_cases_and_reruns_changed_broken_and_failed_ones(tmp_path, jobs):
     study, out = write(tmp_path, BATCH), tmp_path / "out"
     run(study, "--out", out)
     folder = out / "batch"
-    assert "8 reused" in run(study, "--out", out, "--resume").output
+    assert "8 reused" in run(study, "--out", out, "--resume", "--jobs", jobs).output
     # a changed definition under the same id, a truncated log, a log of a failed case: all rerun
     write(
         tmp_path,
@@ -131,7 +132,7 @@ def test_resume_reuses_unchanged_cases_and_reruns_changed_broken_and_failed_ones
     )
     (folder / "batch-lqr-calm.mcap").write_bytes((folder / "batch-lqr-calm.mcap").read_bytes()[:500])
     before = {p.name: p.stat().st_mtime_ns for p in folder.glob("*.mcap")}
-    result = run(study, "--out", out, "--resume")
+    result = run(study, "--out", out, "--resume", "--jobs", jobs)
     assert "5 reused" in result.output, result.output
     rerun = {p.name for p in folder.glob("*.mcap") if p.stat().st_mtime_ns != before[p.name]}
     assert rerun == {"batch-boxed-calm.mcap", "batch-boxed-push.mcap", "batch-lqr-calm.mcap"}
@@ -353,9 +354,11 @@ def test_fewer_items_than_started_workers_run_on_them_and_one_case_ends_them(tmp
     assert not executors._STARTED and ran_in <= started
     executors.start_workers(2, own_pid)
     spawned = list(executors._STARTED[2]._processes.values())
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(runner, "compute_case", lambda case: [process.is_alive() for process in spawned])
-        [(_, alive)] = list(runner._results([None], runner.RunOptions(jobs=2), None))
+
+    def alive_now(case):
+        return [process.is_alive() for process in spawned]
+
+    [(_, alive)] = list(runner._results([None], runner.RunOptions(jobs=2), None, alive_now))
     assert not executors._STARTED and spawned and not any(alive)
 
 

@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 from test_batch import (
     MANY,
@@ -273,6 +274,24 @@ def test_resume_reruns_a_log_with_a_flipped_byte_and_says_so(tmp_path, where, re
     assert result.exit_code == 0 and "2 reused" in result.output
     assert f"note: small-lqr.mcap: not reused, {reason}" in result.output
     check_log(log)
+
+
+def test_resume_checked_in_the_workers_names_the_damaged_logs_and_gives_the_same_summary(tmp_path):
+    """With ``--jobs``, the workers check the logs (``runner.resume_case``): the damaged ones are named
+    (in the study's order), run again, and the summary is the run's own again."""
+    study, out = write(tmp_path, MANY), tmp_path / "out"
+    run(study, "--out", out, "--jobs", "2")
+    folder = out / "many"
+    written = summary(folder)
+    ids = list(written.case_id)
+    for case_id in (ids[20], ids[3]):
+        log = folder / f"{case_id}.mcap"
+        log.write_bytes(log.read_bytes()[:-100])
+    result = run(study, "--out", out, "--resume", "--jobs", "2")
+    notes = [line for line in result.output.splitlines() if "not reused" in line]
+    assert [note.split(":")[1].strip() for note in notes] == [f"{ids[3]}.mcap", f"{ids[20]}.mcap"], notes
+    assert result.exit_code == 0 and f"{len(ids) - 2} reused" in result.output
+    pd.testing.assert_frame_equal(summary(folder), written, check_exact=True)
 
 
 def test_a_log_cut_short_anywhere_or_with_any_byte_flipped_is_damaged(tmp_path):
