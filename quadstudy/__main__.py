@@ -1,4 +1,4 @@
-from quadstudy.cli import main
+from quadstudy.entry import main
 
 if __name__ == "__main__":  # not when a spawned worker process imports it
     main()

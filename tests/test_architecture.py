@@ -20,6 +20,7 @@ RANK = {
     "api": 0,
     "__init__": 0,
     "__main__": 0,
+    "entry": 0,
     "report": 1,
     "plots": 1,
     "run": 1,

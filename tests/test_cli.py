@@ -195,3 +195,26 @@ def test_progress_on_a_terminal_counts_simulated_steps(small_study, tmp_path, mo
     outcomes = cli._run_with_progress(study, tmp_path / "out", RunOptions())
     assert len(outcomes) == 4 and sum(updates) == study.steps
     assert sorted(updates) == sorted(case.samples for case in study.cases)
+
+
+def test_a_ctrl_c_while_the_cli_loads_ends_the_command_in_one_line():
+    """The first half second of the command is Python importing the CLI (typer, numpy, pydantic): a
+    Ctrl-C there ends it as one during a run does, "interrupted" and exit 130, without a traceback."""
+    script = textwrap.dedent(
+        """
+        import sys
+
+        class Interrupting:  # a Ctrl-C at the moment the CLI module is imported
+            def find_spec(self, name, path=None, target=None):
+                if name == "quadstudy.cli":
+                    raise KeyboardInterrupt
+
+        sys.meta_path.insert(0, Interrupting())
+        sys.argv = ["quadstudy", "run", "paper"]
+        from quadstudy.entry import main
+
+        main()
+        """
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stderr, done.stdout) == (130, "interrupted\n", "")
