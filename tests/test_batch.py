@@ -117,7 +117,7 @@ def test_jobs_2_gives_the_summary_of_jobs_1(tmp_path):
     assert_logs_complete(two / "batch", summary(one / "batch").case_id)
 
 
-@pytest.mark.parametrize("jobs", ["1", "2"])  # the logs checked here, or in the workers
+@pytest.mark.parametrize("jobs", ["1", "2"])  # the logs checked here, or by the workers
 def test_resume_reuses_unchanged_cases_and_reruns_changed_broken_and_failed_ones(tmp_path, jobs):
     study, out = write(tmp_path, BATCH), tmp_path / "out"
     run(study, "--out", out)
@@ -344,6 +344,17 @@ def test_workers_started_ahead_run_the_items_and_unused_ones_are_ended():
     assert not executors._STARTED and unused and all(not process.is_alive() for process in unused)
 
 
+def test_kept_workers_run_the_next_items_and_are_ended_after():
+    """``processes(..., keep=True)`` (resume's checks) leaves its workers to the next run (the
+    computing), which runs on them instead of starting others; ``stop_started_workers`` ends them."""
+    first = set(dict(executors.processes(own_pid, list(range(8)), jobs=2, keep=True)).values())
+    kept = list(executors._STARTED[2]._processes.values())
+    assert {process.pid for process in kept} >= first and all(process.is_alive() for process in kept)
+    second = set(dict(executors.processes(own_pid, list(range(8)), jobs=2)).values())
+    assert second <= {process.pid for process in kept} and not executors._STARTED
+    assert all(not process.is_alive() for process in kept)
+
+
 def test_fewer_items_than_started_workers_run_on_them_and_one_case_ends_them(tmp_path):
     """A study of fewer cases than ``--jobs`` runs on the workers spawned ahead (not on a second pool
     beside them, which doubled the processes sharing the cores); one case runs in this process, and
@@ -354,11 +365,9 @@ def test_fewer_items_than_started_workers_run_on_them_and_one_case_ends_them(tmp
     assert not executors._STARTED and ran_in <= started
     executors.start_workers(2, own_pid)
     spawned = list(executors._STARTED[2]._processes.values())
-
-    def alive_now(case):
-        return [process.is_alive() for process in spawned]
-
-    [(_, alive)] = list(runner._results([None], runner.RunOptions(jobs=2), None, alive_now))
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(runner, "compute_case", lambda case: [process.is_alive() for process in spawned])
+        [(_, alive)] = list(runner._results([None], runner.RunOptions(jobs=2), None))
     assert not executors._STARTED and spawned and not any(alive)
 
 

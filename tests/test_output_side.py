@@ -13,6 +13,7 @@ import re
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -292,6 +293,37 @@ def test_resume_checked_in_the_workers_names_the_damaged_logs_and_gives_the_same
     assert [note.split(":")[1].strip() for note in notes] == [f"{ids[3]}.mcap", f"{ids[20]}.mcap"], notes
     assert result.exit_code == 0 and f"{len(ids) - 2} reused" in result.output
     pd.testing.assert_frame_equal(summary(folder), written, check_exact=True)
+
+
+def test_an_io_error_while_a_worker_checks_a_log_stops_the_resume_and_keeps_the_log(tmp_path):
+    """A log that cannot be read (EIO) stops ``--resume --jobs 2`` with its path and the error (exit 2),
+    as in one process, instead of becoming a failed case whose empty log replaces the good one."""
+    study, out = write(tmp_path, SMALL), tmp_path / "out"
+    run(study, "--out", out)
+    log = out / "small" / "small-lqr.mcap"
+    whole = log.read_bytes()
+    script = textwrap.dedent(
+        f"""
+        import pathlib, sys
+        real = pathlib.Path.is_file
+
+        def is_file(path):  # the disk fails reading this log (in the forked workers too)
+            if path.name == "small-lqr.mcap":
+                raise OSError(5, "Input/output error", str(path))
+            return real(path)
+
+        pathlib.Path.is_file = is_file
+        sys.argv = ["quadstudy", "run", {str(study)!r}, "--out", {str(out)!r}, "--resume", "--jobs", "2"]
+        from quadstudy.entry import main
+
+        main()
+        """
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=ENV, timeout=120
+    )
+    assert done.returncode == 2 and done.stderr == f"{log}: Input/output error\n", done.stderr
+    assert log.read_bytes() == whole
 
 
 def test_a_log_cut_short_anywhere_or_with_any_byte_flipped_is_damaged(tmp_path):

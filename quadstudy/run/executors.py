@@ -201,9 +201,11 @@ def _start_method() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context("fork" if forks else "spawn")
 
 
-def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int, Any]]:
+def processes(function: Callable, items: list, jobs: int, keep: bool = False) -> Iterator[tuple[int, Any]]:
     """Run ``function`` over ``items`` in ``jobs`` worker processes (see the module docstring), a few
-    items per task (``chunk_size``); the workers ``start_workers`` spawned, if at least ``jobs``."""
+    items per task (``chunk_size``); the workers ``start_workers`` spawned, if at least ``jobs``. With
+    ``keep``, the workers of a run that ends normally are kept for the next one (as if spawned by
+    ``start_workers``; ``stop_started_workers`` ends them if none takes them)."""
     task, size = functools.partial(_run_chunk, function), chunk_size(len(items), jobs)
     window, pending, cursor = 2 * jobs, {}, 0
     suspects: list[int] = []  # items in flight when a worker died: each runs again, alone
@@ -237,7 +239,10 @@ def processes(function: Callable, items: list, jobs: int) -> Iterator[tuple[int,
     finally:
         if stopped:  # interrupted: what is in flight will not be read, end it now
             _end_workers(pool)
-        pool.shutdown(wait=True, cancel_futures=True)
+        if keep and not stopped and pool._max_workers not in _STARTED:
+            _STARTED[pool._max_workers] = pool
+        else:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def chunk_size(items: int, jobs: int) -> int:

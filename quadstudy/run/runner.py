@@ -8,10 +8,9 @@
   Each log records the content hash of its resolved case and its summary row (metadata record
   ``quadstudy.run``); with ``resume`` a case whose log exists whole (``results.check``), with the same
   hash, status ``ok`` or ``diverged`` and a recorded row equal to the one its data give, is not run
-  again (the checks run where the cases do: in the workers with ``jobs``; here for a Dask cluster,
-  whose workers may not see the results folder). A changed case has another hash and is rerun; a
-  ``failed`` one is rerun (its failure may have been the machine's); a damaged one is rerun and the
-  run says so.
+  again (with ``jobs``, the workers check the logs before they compute the rest). A changed case
+  has another hash and is rerun; a ``failed`` one is rerun (its failure may have been the
+  machine's); a damaged one is rerun and the run says so.
 - A run stops early on an interrupt or a write failure (``stop.py``): the computed logs are written,
   ``summary.csv`` lists the cases written so far, ``RunStopped`` says how to go on.
 - Where cases run (``executors.py``): this process, ``jobs`` worker processes, or a Dask cluster.
@@ -205,15 +204,6 @@ def reusable_outcome(case: CaseSpec, out_dir: Path, notes: list[str] | None = No
         return None
 
 
-def resume_case(out_dir: Path, case: CaseSpec) -> tuple[CaseOutcome | CaseResult, list[str]]:
-    """``--resume``'s task, in a worker or here: the recorded outcome of ``case`` when its log in
-    ``out_dir`` can be reused (``reusable_outcome``), else the case computed; and the notes on a damaged
-    log found."""
-    notes: list[str] = []
-    outcome = reusable_outcome(case, out_dir, notes)
-    return (compute_case(case) if outcome is None else outcome), notes
-
-
 def run_study(
     study: Study,
     out_root: Path | None,
@@ -224,10 +214,10 @@ def run_study(
 ) -> list[CaseOutcome]:
     """Run every case of ``study`` into ``out_root/<study>/``; return the outcomes in case order.
 
-    on_case is called once per case as its log is durable (a reused one once it is checked), on_log
-    with the id and MCAP log of each case computed. ``out_root`` None writes nothing (the logs only
-    reach ``on_log``; no ``resume`` then). Raises ``executors.ExecutorError`` when the executor cannot
-    start and ``OutputError`` when the study folder cannot take the results (nothing is run then). A failure
+    on_case is called once per case as its log is durable (reused ones first), on_log with the id and
+    MCAP log of each case computed. ``out_root`` None writes nothing (the logs only reach ``on_log``;
+    no ``resume`` then). Raises ``executors.ExecutorError`` when the executor cannot start and
+    ``OutputError`` when the study folder cannot take the results (nothing is run then). A failure
     to write mid-run, or an interrupt (``KeyboardInterrupt``, ``Terminated``), stops the run with
     ``RunStopped`` once the logs already computed are written and ``summary.csv`` lists the cases
     written so far."""
@@ -263,30 +253,58 @@ def _run_cases(
     early, after writing the summary of what is written."""
     outcomes: list[CaseOutcome | None] = [None] * len(cases)
     try:
-        if options.resume and client is not None:  # a cluster's workers may not see this folder
-            for index, case in enumerate(cases):
-                outcomes[index] = reusable_outcome(case, out_dir, options.notes)
-                if outcomes[index] is not None and on_case:
-                    on_case(outcomes[index])
+        if options.resume:
+            _reuse(cases, outcomes, out_dir, options, client, on_case)
         _compute_missing(cases, outcomes, out_dir, options, client, on_case, on_log)
     except (OutputError, executors.SchedulerLost, KeyboardInterrupt, Terminated) as cause:
         if out_dir is None:
             raise
         _write_partial_summary(out_dir / SUMMARY_FILE, outcomes, cause)
         raise RunStopped(cause, sum(o is not None for o in outcomes), len(cases), out_dir) from None
+    finally:
+        executors.stop_started_workers()  # the checks' workers, when no computing took them over
     return outcomes
+
+
+def _reuse(cases, outcomes, out_dir: Path, options: RunOptions, client, on_case) -> None:
+    """``resume``: the outcome of each case whose log can be reused (``reusable_outcome``), all of
+    them before any case is computed (so an interrupted resume still lists every log it keeps). With
+    ``jobs``, the workers check the logs, and are kept to compute the rest; for a Dask cluster, whose
+    workers may not see this folder, this process does. The notes on damaged logs, in study order. An
+    error reading a log (an I/O error) stops the run here as it would in this process."""
+    check = functools.partial(check_case, out_dir)
+    if client is None and options.jobs > 1 and len(cases) > 1:
+        checked = executors.processes(check, cases, min(options.jobs, len(cases)), keep=True)
+    else:
+        checked = ((index, check(case)) for index, case in enumerate(cases))
+    found: dict[int, list[str]] = {}
+    try:
+        with closing(checked):
+            for index, result in checked:
+                if isinstance(result, executors.WorkerDied):  # a log that kills its reader: run the case
+                    continue
+                if isinstance(result, BaseException):
+                    raise result
+                outcomes[index], found[index] = result
+                if outcomes[index] is not None and on_case:
+                    on_case(outcomes[index])
+    finally:
+        options.notes.extend(note for index in sorted(found) for note in found[index])
+
+
+def check_case(out_dir: Path, case: CaseSpec) -> tuple[CaseOutcome | None, list[str]]:
+    """``resume``'s check of one case's log (in a worker, or here): its recorded outcome when the log
+    can be reused (``reusable_outcome``), else None; and the notes on a damaged log found."""
+    notes: list[str] = []
+    return reusable_outcome(case, out_dir, notes), notes
 
 
 def _compute_missing(
     cases, outcomes, out_dir: Path | None, options: RunOptions, client, on_case, on_log
 ) -> None:
     """Compute the cases without an outcome and write their logs in batches (``LogBatch``); an
-    outcome is filled in, and ``on_case`` called, once its log is durable (at once without a folder).
-    With ``resume`` on this machine, each task first checks the case's log (``resume_case``): the
-    checks run in the workers too, and a reused case is done at once (its log is durable already)."""
+    outcome is filled in, and ``on_case`` called, once its log is durable (at once without a folder)."""
     todo = [index for index, outcome in enumerate(outcomes) if outcome is None]
-    checks = options.resume and client is None
-    found: dict[int, list[str]] = {}  # the notes of the checks, by case: added in study order
 
     def durable(index: int, outcome: CaseOutcome) -> Callable[[], None]:
         def done() -> None:
@@ -296,29 +314,20 @@ def _compute_missing(
 
         return done
 
-    task = functools.partial(resume_case, out_dir) if checks else compute_case
-    results = _results([cases[i] for i in todo], options, client, task)
-    try:
-        # closing: an interrupt in this loop's body ends the workers here, not when the generator is collected
-        with LogBatch(out_dir) if out_dir is not None else nullcontext() as batch, closing(results):
-            for position, result in results:
-                case = cases[todo[position]]
-                if checks and not isinstance(result, BaseException):
-                    result, found[position] = result
-                if isinstance(result, CaseOutcome):  # reused: its log is durable already
-                    durable(todo[position], result)()
-                    continue
-                if isinstance(result, BaseException):  # the executor lost the case: record it as failed
-                    result = compute_failure(case, f"{type(result).__name__}: {result}")
-                if on_log:
-                    on_log(case.id, result.log)
-                done = durable(todo[position], result.outcome)
-                if batch is None:
-                    done()
-                else:
-                    batch.add(case_log_path(out_dir, case.id), result.log, done)
-    finally:
-        options.notes.extend(note for position in sorted(found) for note in found[position])
+    results = _results([cases[i] for i in todo], options, client)
+    # closing: an interrupt in this loop's body ends the workers here, not when the generator is collected
+    with LogBatch(out_dir) if out_dir is not None else nullcontext() as batch, closing(results):
+        for position, result in results:
+            case = cases[todo[position]]
+            if isinstance(result, BaseException):  # the executor lost the case: record it as failed
+                result = compute_failure(case, f"{type(result).__name__}: {result}")
+            if on_log:
+                on_log(case.id, result.log)
+            done = durable(todo[position], result.outcome)
+            if batch is None:
+                done()
+            else:
+                batch.add(case_log_path(out_dir, case.id), result.log, done)
 
 
 def _write_partial_summary(path: Path, outcomes: list[CaseOutcome | None], cause: BaseException) -> None:
@@ -335,15 +344,13 @@ def compute_failure(case: CaseSpec, message: str) -> CaseResult:
     return _result(case, failed_trajectory(message))
 
 
-def _results(
-    cases: list[CaseSpec], options: RunOptions, client, task: Callable
-) -> Iterator[tuple[int, object]]:
+def _results(cases: list[CaseSpec], options: RunOptions, client) -> Iterator[tuple[int, object]]:
     if client is not None:
-        return executors.dask(task, cases, client)
+        return executors.dask(compute_case, cases, client)
     if options.jobs > 1 and len(cases) > 1:
-        return executors.processes(task, cases, min(options.jobs, len(cases)))
+        return executors.processes(compute_case, cases, min(options.jobs, len(cases)))
     executors.stop_started_workers()  # a run in this process (one case): they would only share its cores
-    return executors.inline(task, cases)
+    return executors.inline(compute_case, cases)
 
 
 def warm_up() -> None:
@@ -395,7 +402,7 @@ __all__ = [
     "run_study",
     "compute_case",
     "reusable_outcome",
-    "resume_case",
+    "check_case",
     "with_backend",
     "failed_trajectory",
     "summary_text",
