@@ -1,7 +1,10 @@
-"""The ``quadstudy`` command's entry point (``python -m quadstudy`` too): the CLI imported under a
-Ctrl-C guard. Loading the CLI takes Python about half a second (typer, numpy, pydantic); a Ctrl-C in
-that time ends the command as one at any later moment does (``cli.command``, typer's parsing): the
-line "interrupted" and exit 130, not a traceback of whichever import it interrupted."""
+"""The ``quadstudy`` command's entry point (``python -m quadstudy`` too): the CLI imported and typer's
+command built under a Ctrl-C guard. Loading the CLI takes Python about half a second (typer, numpy,
+pydantic); a Ctrl-C there ends the command as one in a command does (``cli.command``): the line
+"interrupted" and exit 130, not a traceback of whichever import it interrupted. (While typer parses
+the arguments, typer ends it with exit 130 and no line; in Python's own start-up, the first ~0.05 s,
+nothing of quadstudy runs yet. Under ``python -m``, Python 3.11 ends a process that met a
+KeyboardInterrupt by SIGINT, which a shell reports as 130 too.)"""
 
 import sys
 
@@ -12,7 +15,8 @@ EXIT_INTERRUPTED = 130
 def main() -> None:
     try:
         from quadstudy.cli import main as cli_main
-    except KeyboardInterrupt:
+
+        cli_main()
+    except KeyboardInterrupt:  # (one inside a command or typer's parsing is handled there)
         sys.stderr.write("interrupted\n")
         raise SystemExit(EXIT_INTERRUPTED) from None
-    cli_main()

@@ -7,6 +7,7 @@ and --resume completes to the summary of an uninterrupted run.
 
 import ctypes
 import errno
+import multiprocessing
 import os
 import random
 import re
@@ -29,10 +30,12 @@ from test_batch import (
     write,
 )
 
+from quadstudy import api
 from quadstudy.results import atomic, commit
 from quadstudy.results.atomic import OutputError, write_atomic
 from quadstudy.results.check import DamagedLog, check_log
 from quadstudy.results.commit import LogBatch
+from quadstudy.run import executors, runner
 
 SMALL = """
     study: small
@@ -278,7 +281,7 @@ def test_resume_reruns_a_log_with_a_flipped_byte_and_says_so(tmp_path, where, re
 
 
 def test_resume_checked_in_the_workers_names_the_damaged_logs_and_gives_the_same_summary(tmp_path):
-    """With ``--jobs``, the workers check the logs (``runner.resume_case``): the damaged ones are named
+    """With ``--jobs``, the workers check the logs (``runner.check_case``): the damaged ones are named
     (in the study's order), run again, and the summary is the run's own again."""
     study, out = write(tmp_path, MANY), tmp_path / "out"
     run(study, "--out", out, "--jobs", "2")
@@ -293,6 +296,69 @@ def test_resume_checked_in_the_workers_names_the_damaged_logs_and_gives_the_same
     assert [note.split(":")[1].strip() for note in notes] == [f"{ids[3]}.mcap", f"{ids[20]}.mcap"], notes
     assert result.exit_code == 0 and f"{len(ids) - 2} reused" in result.output
     pd.testing.assert_frame_equal(summary(folder), written, check_exact=True)
+
+
+def forked_workers_only(monkeypatch):
+    """Every pool forked, so that its workers see the test's patch: also the pool that replaces one
+    whose worker died, which the run would spawn while the dead pool's threads are still ending."""
+    if sys.platform != "linux":
+        pytest.skip("forked workers: Linux")
+    monkeypatch.setattr(executors, "_start_method", lambda: multiprocessing.get_context("fork"))
+
+
+def test_resume_at_jobs_2_checks_the_logs_in_the_workers(tmp_path, monkeypatch):
+    forked_workers_only(monkeypatch)
+    study, out = write(tmp_path, MANY), tmp_path / "out"
+    run(study, "--out", out, "--jobs", "2")
+    real = runner.reusable_outcome
+
+    def reporting(case, out_dir, notes=None):  # runs where the check runs (forked: patched there too)
+        notes.append(f"checked in process {os.getpid()}")
+        return real(case, out_dir, notes)
+
+    monkeypatch.setattr(runner, "reusable_outcome", reporting)
+    results = api.run_study(study, out, jobs=2, resume=True)
+    where = [int(note.split()[-1]) for note in results.notes if note.startswith("checked in process")]
+    assert len(where) == 24 and os.getpid() not in where and len(set(where)) == 2
+    assert all(outcome.reused for outcome in results.outcomes)
+    assert not executors._STARTED and not multiprocessing.active_children()
+
+
+def test_a_worker_dying_on_a_log_check_runs_that_case_and_reuses_the_others(tmp_path, monkeypatch):
+    forked_workers_only(monkeypatch)
+    study, out = write(tmp_path, MANY), tmp_path / "out"
+    run(study, "--out", out, "--jobs", "2")
+    victim, parent, real = "many-mpc-s5", os.getpid(), runner.reusable_outcome
+
+    def dying(case, out_dir, notes=None):  # a log whose reading kills the worker process
+        if case.id == victim and os.getpid() != parent:
+            os._exit(13)
+        return real(case, out_dir, notes)
+
+    monkeypatch.setattr(runner, "reusable_outcome", dying)
+    results = api.run_study(study, out, jobs=2, resume=True)
+    fresh = {outcome.case_id for outcome in results.outcomes if not outcome.reused}
+    assert fresh == {victim} and all(outcome.status == "ok" for outcome in results.outcomes)
+    assert not multiprocessing.active_children()
+
+
+def test_resume_notes_come_in_study_order_whatever_order_the_checks_end_in(tmp_path, monkeypatch):
+    study, out = write(tmp_path, MANY), tmp_path / "out"
+    run(study, "--out", out)
+    folder = out / "many"
+    ids = list(summary(folder).case_id)
+    for case_id in (ids[3], ids[20]):
+        log = folder / f"{case_id}.mcap"
+        log.write_bytes(log.read_bytes()[:-100])
+    in_order = executors.processes
+
+    def last_first(function, items, jobs, keep=False):
+        yield from list(in_order(function, items, jobs, keep))[::-1]
+
+    monkeypatch.setattr(executors, "processes", last_first)
+    result = run(study, "--out", out, "--resume", "--jobs", "2")
+    named = [line.split(":")[1].strip() for line in result.output.splitlines() if "not reused" in line]
+    assert named == [f"{ids[3]}.mcap", f"{ids[20]}.mcap"], result.output
 
 
 def test_an_io_error_while_a_worker_checks_a_log_stops_the_resume_and_keeps_the_log(tmp_path):

@@ -107,14 +107,14 @@ def _start_worker() -> None:
     and the main process stops the workers itself, without a traceback from each); SIGTERM's default
     action (a forked worker inherits the run's handler, which raises); and a watch that
     ends the worker when the main process is gone (``kill -9``), instead of leaving it computing for
-    nobody."""
+    nobody. The signals first: a worker ended while it starts must not raise the run's ``Terminated``."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker's is the run's (``stop.py``)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     chosen = {name for name in SINGLE_THREAD_VARIABLES if name in os.environ}
     for name in SINGLE_THREAD_VARIABLES:
         os.environ.setdefault(name, "1")
     if "numpy" in sys.modules:  # forked: the libraries it has loaded read the variables before these
         _limit_loaded_libraries(chosen)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker's is the run's (``stop.py``)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True, name="parent-watch").start()
 
 
@@ -145,6 +145,9 @@ def _exit_with_parent(parent: int) -> None:
 
 #: Pools spawned ahead by ``start_workers``, by worker count, until ``processes`` takes one.
 _STARTED: dict[int, ProcessPoolExecutor] = {}
+#: The ids of the pools among them that ``processes(keep=True)`` kept: idle, they are shut down
+#: gracefully (their workers may still be in their initializer: a SIGTERM there is a traceback).
+_KEPT: set[int] = set()
 
 
 def start_workers(jobs: int, warm_up: Callable[[], Any]) -> None:
@@ -179,7 +182,10 @@ def stop_started_workers() -> None:
     study that fails to load need not wait for their imports)."""
     while _STARTED:
         _, pool = _STARTED.popitem()
-        _end_workers(pool)
+        if id(pool) in _KEPT:
+            _KEPT.discard(id(pool))
+        else:
+            _end_workers(pool)
         pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -188,7 +194,10 @@ def _started_pool(jobs: int) -> ProcessPoolExecutor | None:
     of fewer cases than ``--jobs`` runs on it (the spare workers idle) instead of on a second pool
     spawned beside it."""
     count = min((count for count in _STARTED if count >= jobs), default=None)
-    return None if count is None else _STARTED.pop(count)
+    if count is None:
+        return None
+    _KEPT.discard(id(_STARTED[count]))
+    return _STARTED.pop(count)
 
 
 def _new_pool(jobs: int) -> ProcessPoolExecutor:
@@ -241,6 +250,7 @@ def processes(function: Callable, items: list, jobs: int, keep: bool = False) ->
             _end_workers(pool)
         if keep and not stopped and pool._max_workers not in _STARTED:
             _STARTED[pool._max_workers] = pool
+            _KEPT.add(id(pool))
         else:
             pool.shutdown(wait=True, cancel_futures=True)
 
