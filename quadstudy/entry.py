@@ -8,8 +8,7 @@ KeyboardInterrupt by SIGINT, which a shell reports as 130 too.)"""
 
 import sys
 
-#: The exit code of a command ended by Ctrl-C (SIGINT), as ``cli.EXIT_SIGINT``.
-EXIT_INTERRUPTED = 130
+from quadstudy.run.stop import EXIT_SIGINT  # (signal and pathlib: loaded in milliseconds)
 
 
 def main() -> None:
@@ -19,4 +18,4 @@ def main() -> None:
         cli_main()
     except KeyboardInterrupt:  # (one inside a command or typer's parsing is handled there)
         sys.stderr.write("interrupted\n")
-        raise SystemExit(EXIT_INTERRUPTED) from None
+        raise SystemExit(EXIT_SIGINT) from None
